@@ -1,0 +1,355 @@
+"""2v2 soccer (Unity ML-Agents "Soccer", SPEC section 3) as a PettingZoo ``ParallelEnv``.
+
+Two teams, blue and red, each a goalie and a striker, on the walled pitch of
+``soccer.xml``. Blue defends the goal at -x and attacks +x; red the opposite. Touching
+the ball kicks it along the contact direction (a bouncy MuJoCo contact, no scripted
+impulse). An episode ends on a goal (termination) or after ``max_steps`` decision steps
+(truncation).
+
+Actions (discrete, pushes in the body frame):
+
+- goalie ``Discrete(5)``: 0 noop, 1 forward, 2 back, 3 right, 4 left;
+- striker ``Discrete(7)``: 0 noop, 1 forward, 2 back, 3 rotate+ (counter-clockwise,
+  to the left), 4 rotate- (clockwise), 5 left, 6 right.
+
+Observations: 112 float32 from 14 rays, see ``envs/soccer/rays.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import mujoco
+import numpy as np
+from pettingzoo import ParallelEnv
+
+from envs.soccer.config import SoccerConfig
+from envs.soccer.rays import OBS_SIZE, RaySensor, tag_tables
+
+MODEL_PATH = Path(__file__).with_name("soccer.xml")
+
+# Names in soccer.xml.
+TEAMS = ("blue", "red")
+AGENTS = ("blue_goalie", "blue_striker", "red_goalie", "red_striker")
+BALL_BODY = "ball"
+BALL_GEOM = "ball"
+BALL_JOINTS = ("ball_x", "ball_y", "ball_rot")
+WALL_GEOMS = (
+    "wall_north",
+    "wall_south",
+    "wall_west_n",
+    "wall_west_s",
+    "wall_east_n",
+    "wall_east_s",
+)
+GOAL_GEOMS = {  # the goal each team defends: blue at -x, red at +x
+    team: tuple(f"{team}_goal_{part}" for part in ("back", "side_n", "side_s", "mouth"))
+    for team in TEAMS
+}
+CAMERA = "top"
+# Per agent: body, geom and site share the agent's name; joints are <agent>_x/_y/_yaw;
+# motors are <agent>_forward/_left (and <agent>_turn for strikers).
+
+HALF_LENGTH = 16.0  # goal lines at x = +-16
+GOAL_HALF_WIDTH = 3.0
+BALL_RADIUS = 0.35
+PHYSICS_DT = 0.01  # <option timestep>
+
+N_ACTIONS = {"goalie": 5, "striker": 7}
+# (forward, left, turn) motor commands of each action, in [-1, 1] (the gears scale them).
+GOALIE_MOVES = np.array([[0, 0], [1, 0], [-1, 0], [0, -1], [0, 1]], dtype=np.float64)
+STRIKER_MOVES = np.array(
+    [[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 0, 1], [0, 0, -1], [0, 1, 0], [0, -1, 0]],
+    dtype=np.float64,
+)
+
+# Spawn points of blue (red is mirrored through the centre): (x, y, half-range of the
+# x jitter, half-range of the y jitter, half-range of the heading jitter) at jitter 1.
+SPAWN = {"goalie": (-14.0, 0.0, 0.5, 2.0, 0.0), "striker": (-6.0, 0.0, 2.0, 5.0, 0.3)}
+
+NO_GOAL, BLUE_SCORED, RED_SCORED = 0, 1, 2
+EVENTS = (NO_GOAL, BLUE_SCORED, RED_SCORED)
+
+
+def agent_kind(agent: str) -> str:
+    """``"goalie"`` or ``"striker"``, read from the agent's name."""
+    _check_agent(agent)
+    return agent.split("_")[1]
+
+
+def agent_team(agent: str) -> str:
+    """``"blue"`` or ``"red"``, read from the agent's name."""
+    _check_agent(agent)
+    return agent.split("_")[0]
+
+
+def _check_agent(agent: Any) -> None:
+    if agent not in AGENTS:
+        raise ValueError(f"soccer: unknown agent {agent!r}; agents: {', '.join(AGENTS)}")
+
+
+# Reward terms: each is 1.0 when its event happens to ``team`` in this step, else 0.0;
+# the config holds the scales (``<kind>_<term>``).
+def _term_scored(team: str, event: int) -> float:
+    return float(event == (BLUE_SCORED if team == "blue" else RED_SCORED))
+
+
+def _term_conceded(team: str, event: int) -> float:
+    return float(event == (RED_SCORED if team == "blue" else BLUE_SCORED))
+
+
+def _term_existential(team: str, event: int) -> float:
+    return 1.0
+
+
+REWARD_TERMS = {
+    "scored": _term_scored,
+    "conceded": _term_conceded,
+    "existential": _term_existential,
+}
+
+
+class SoccerEnv(ParallelEnv):
+    """2v2 soccer; ``SoccerEnv(render_mode=None, **config)`` with ``SoccerConfig`` fields."""
+
+    metadata = {"render_modes": ["rgb_array"], "name": "soccer_v0", "render_fps": 20}
+
+    def __init__(self, render_mode: str | None = None, **config: Any) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"soccer: render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = SoccerConfig.from_kwargs(**config)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
+        self.possible_agents = list(AGENTS)
+        self.agents: list[str] = []
+
+        self.model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self._ball_qpos = m.jnt_qposadr[m.joint(BALL_JOINTS[0]).id]
+        self._ball_qpos_y = m.jnt_qposadr[m.joint(BALL_JOINTS[1]).id]
+        self._qpos_x = np.array([m.jnt_qposadr[m.joint(f"{a}_x").id] for a in AGENTS])
+        self._qpos_y = np.array([m.jnt_qposadr[m.joint(f"{a}_y").id] for a in AGENTS])
+        self._qpos_yaw = np.array([m.jnt_qposadr[m.joint(f"{a}_yaw").id] for a in AGENTS])
+        self._body_ids = np.array([m.body(a).id for a in AGENTS])
+        self._goal_x = HALF_LENGTH + BALL_RADIUS  # the ball is wholly over the line
+
+        def geoms(names: tuple[str, ...]) -> list[int]:
+            return [m.geom(n).id for n in names]
+
+        tables = tag_tables(
+            m.ngeom,
+            ball=geoms((BALL_GEOM,)),
+            walls=geoms(WALL_GEOMS),
+            goals={t: geoms(GOAL_GEOMS[t]) for t in TEAMS},
+            players={t: geoms(tuple(a for a in AGENTS if a.startswith(t))) for t in TEAMS},
+            teams=TEAMS,
+        )
+        teams = np.array([TEAMS.index(agent_team(a)) for a in AGENTS])
+        self._sensor = RaySensor(
+            m, self._body_ids, self._qpos_yaw, teams, tables, self.config.ray_length
+        )
+
+        self._n_actions = tuple(N_ACTIONS[agent_kind(a)] for a in AGENTS)
+        self._ctrl_table = self._build_ctrl_table()
+        self._observation_spaces = {
+            a: gymnasium.spaces.Box(0.0, 1.0, shape=(OBS_SIZE,), dtype=np.float32)
+            for a in AGENTS
+        }
+        self._action_spaces = {a: gymnasium.spaces.Discrete(n) for a, n in zip(AGENTS, self._n_actions)}
+        self._build_reward_tables()
+        self._rng = np.random.default_rng()
+        self._steps = 0
+        self._renderer: mujoco.Renderer | None = None
+
+    # ------------------------------------------------------------------ spaces
+    @property
+    def dt(self) -> float:
+        """Seconds of play per decision step."""
+        return PHYSICS_DT * self.config.frame_skip
+
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        _check_agent(agent)
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Discrete:
+        _check_agent(agent)
+        return self._action_spaces[agent]
+
+    def agent_kind(self, agent: str) -> str:
+        """``"goalie"`` or ``"striker"``."""
+        return agent_kind(agent)
+
+    def agent_team(self, agent: str) -> str:
+        """``"blue"`` or ``"red"``."""
+        return agent_team(agent)
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Spawn the players in their halves and the ball near the centre, with jitter."""
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        m, d, cfg, rng = self.model, self.data, self.config, self._rng
+        mujoco.mj_resetData(m, d)
+        for i, agent in enumerate(AGENTS):
+            x, y, jx, jy, jyaw = SPAWN[agent_kind(agent)]
+            u = rng.uniform(-1.0, 1.0, size=3) * cfg.spawn_jitter
+            sign = 1.0 if agent_team(agent) == "blue" else -1.0
+            d.qpos[self._qpos_x[i]] = sign * (x + jx * u[0])
+            d.qpos[self._qpos_y[i]] = sign * (y + jy * u[1])
+            d.qpos[self._qpos_yaw[i]] = (0.0 if sign > 0 else np.pi) + jyaw * u[2]
+        bx, by = rng.uniform(-1.0, 1.0, size=2) * cfg.ball_jitter
+        d.qpos[self._ball_qpos] = bx
+        d.qpos[self._ball_qpos_y] = by
+        mujoco.mj_forward(m, d)
+        self._steps = 0
+        self.agents = list(AGENTS)
+        obs = self._sensor.observe(d)
+        return {a: obs[i] for i, a in enumerate(AGENTS)}, {a: {} for a in AGENTS}
+
+    def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Apply one action per agent, advance ``frame_skip`` physics steps, observe."""
+        index = self._action_indices(actions)  # validates everything before any change
+        m, d = self.model, self.data
+        d.ctrl[:] = self._ctrl_table[index]
+        mujoco.mj_step(m, d, nstep=self.config.frame_skip)
+        mujoco.mj_kinematics(m, d)  # geom poses of the final state, for the rays
+        self._steps += 1
+
+        ball_x = d.qpos[self._ball_qpos]
+        if ball_x > self._goal_x:
+            event = BLUE_SCORED
+        elif ball_x < -self._goal_x:
+            event = RED_SCORED
+        else:
+            event = NO_GOAL
+        terminated = event != NO_GOAL
+        truncated = not terminated and self._steps >= self.config.max_steps
+
+        obs_all = self._sensor.observe(d)
+        obs = {a: obs_all[i] for i, a in enumerate(AGENTS)}
+        rewards = dict(self._rewards[event])
+        terms = self._terms[event]
+        infos = {a: {"reward_terms": dict(terms[a])} for a in AGENTS}
+        if terminated or truncated:
+            for a in AGENTS:
+                infos[a].update(self._final[event][a])
+            self.agents = []
+        return (
+            obs,
+            rewards,
+            dict.fromkeys(AGENTS, terminated),
+            dict.fromkeys(AGENTS, truncated),
+            infos,
+        )
+
+    def render(self) -> np.ndarray | None:
+        """A top-down frame, uint8 ``(render_height, render_width, 3)``."""
+        if self.render_mode != "rgb_array":
+            warnings.warn("soccer: render() needs render_mode='rgb_array'", stacklevel=2)
+            return None
+        if self._renderer is None:
+            os.environ.setdefault("MUJOCO_GL", "egl")
+            self._renderer = mujoco.Renderer(
+                self.model, height=self.config.render_height, width=self.config.render_width
+            )
+        self._renderer.update_scene(self.data, camera=CAMERA)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ internals
+    def _action_indices(self, actions: Mapping[str, Any]) -> tuple[int, ...]:
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"soccer: actions must be a dict, got {type(actions).__name__}")
+        if not self.agents:
+            raise ValueError("soccer: the episode is over (or not started); call reset()")
+        if len(actions) != len(AGENTS) or any(a not in self._action_spaces for a in actions):
+            for agent in actions:
+                if agent not in self._action_spaces:
+                    raise ValueError(
+                        f"soccer: action for unknown agent {agent!r}; agents: {', '.join(AGENTS)}"
+                    )
+            missing = [a for a in AGENTS if a not in actions]
+            raise ValueError(f"soccer: no action for agent(s) {', '.join(missing)}")
+        out = []
+        for agent, n in zip(AGENTS, self._n_actions):
+            a = actions[agent]
+            if type(a) is int:
+                v = a
+            elif isinstance(a, np.integer):
+                v = int(a)
+            else:
+                v = _as_int(agent, a)
+            if not 0 <= v < n:
+                raise ValueError(f"soccer: action of {agent} must be in [0, {n}), got {v}")
+            out.append(v)
+        return tuple(out)
+
+    def _build_ctrl_table(self) -> np.ndarray:
+        """``ctrl`` for every joint action, indexed by the 4 agents' actions."""
+        m = self.model
+        table = np.zeros((*self._n_actions, m.nu))
+        for i, agent in enumerate(AGENTS):
+            kind = agent_kind(agent)
+            moves = GOALIE_MOVES if kind == "goalie" else STRIKER_MOVES
+            motors = ("forward", "left", "turn")[: moves.shape[1]]
+            ids = [m.actuator(f"{agent}_{motor}").id for motor in motors]
+            shape = [1] * len(AGENTS) + [len(ids)]
+            shape[i] = moves.shape[0]
+            table[..., ids] = moves.reshape(shape)
+        return table
+
+    def _build_reward_tables(self) -> None:
+        """Rewards, reward terms and last-step infos for each event, computed once."""
+        cfg = self.config
+        self._rewards, self._terms, self._final = {}, {}, {}
+        for event in EVENTS:
+            rewards, terms, final = {}, {}, {}
+            for agent in AGENTS:
+                kind, team = agent_kind(agent), agent_team(agent)
+                terms[agent] = {
+                    name: getattr(cfg, f"{kind}_{name}") * term(team, event)
+                    for name, term in REWARD_TERMS.items()
+                }
+                rewards[agent] = float(sum(terms[agent].values()))
+                scored = _term_scored(team, event) > 0
+                conceded = _term_conceded(team, event) > 0
+                outcome = "scored" if scored else "conceded" if conceded else "timeout"
+                success = scored if kind == "striker" else not conceded
+                final[agent] = {"success": success, "outcome": outcome}
+            self._rewards[event], self._terms[event], self._final[event] = rewards, terms, final
+
+
+def _as_int(agent: str, a: Any) -> int:
+    """An action given as a float, a 0-d or 1-element array: its integer value, or ValueError."""
+    if isinstance(a, (bool, np.bool_)):
+        raise ValueError(f"soccer: action of {agent} must be an integer, got {a!r}")
+    try:
+        arr = np.asarray(a)
+    except Exception as exc:  # noqa: BLE001 - any conversion failure is bad input
+        raise ValueError(f"soccer: action of {agent} must be an integer, got {a!r}") from exc
+    if arr.size != 1:
+        raise ValueError(
+            f"soccer: action of {agent} must be one integer, got shape {arr.shape}"
+        )
+    if arr.dtype.kind in "iu":
+        return int(arr.reshape(()))
+    if arr.dtype.kind == "f":
+        v = float(arr.reshape(()))
+        if not np.isfinite(v):
+            raise ValueError(f"soccer: action of {agent} must be finite, got {v}")
+        if v != int(v):
+            raise ValueError(f"soccer: action of {agent} must be an integer, got {v}")
+        return int(v)
+    raise ValueError(f"soccer: action of {agent} must be an integer, got {a!r}")

@@ -1,0 +1,2 @@
+def make_scripted(agent, **kwargs):
+    raise NotImplementedError

@@ -1,0 +1,360 @@
+"""The USV duel as a PettingZoo ``ParallelEnv`` on MuJoCo (model: ``usv.xml`` beside this file)."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: headless rendering
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from gymnasium import spaces  # noqa: E402
+from pettingzoo import ParallelEnv  # noqa: E402
+
+from envs.usv import rewards  # noqa: E402
+from envs.usv.config import USVConfig  # noqa: E402
+
+MODEL_PATH = Path(__file__).with_name("usv.xml")
+
+# Names in usv.xml.
+ATTACKER = "attacker"
+DEFENDER = "defender"
+AGENTS = (ATTACKER, DEFENDER)
+BODIES = {ATTACKER: "attacker", DEFENDER: "defender"}
+JOINTS = {a: (f"{a}_x", f"{a}_y", f"{a}_yaw") for a in AGENTS}
+CENTRE_SITES = {a: f"{a}_centre" for a in AGENTS}
+STERN_SITES = {a: f"{a}_stern" for a in AGENTS}
+SURGE_ACTUATORS = {a: f"{a}_surge" for a in AGENTS}
+SWAY_ACTUATORS = {a: f"{a}_sway" for a in AGENTS}
+VELOCITY_SENSORS = {a: f"{a}_velocity" for a in AGENTS}
+GYRO_SENSORS = {a: f"{a}_gyro" for a in AGENTS}
+TARGET_SITE = "target"
+CAMERA = "top"
+
+# The arena (metres) and the scales of the observation.
+ARENA_SIZE = 100.0
+TARGET = (50.0, 50.0)
+POS_SCALE = 50.0
+"""Positions and distances in the observation are divided by half the arena size."""
+VEL_SCALE = 5.0
+"""Velocities in the observation are divided by 5 m/s (about the default top speed)."""
+
+# Spawn areas (SPEC section 2): a coordinate in one of two strips, the other in a span, or
+# mirrored (the two coordinates swapped).
+SPAWN = {
+    ATTACKER: ((15.0, 20.0), (80.0, 85.0), (15.0, 85.0)),
+    DEFENDER: ((35.0, 40.0), (60.0, 65.0), (35.0, 65.0)),
+}
+
+OBS_SLOTS = (
+    "own_x",
+    "own_y",
+    "own_cos_yaw",
+    "own_sin_yaw",
+    "own_vx",
+    "own_vy",
+    "own_target_distance",
+    "enemy_visible",
+    "enemy_rel_x",
+    "enemy_rel_y",
+    "enemy_rel_vx",
+    "enemy_rel_vy",
+)
+_OBS_HIGH = np.array([2, 2, 1, 1, 10, 10, 2, 1, 3, 3, 20, 20], dtype=np.float32)
+_OBS_LOW = -_OBS_HIGH
+_OBS_LOW[[6, 7]] = 0.0
+_NO_ENEMY = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class USVDuelEnv(ParallelEnv):
+    """Attacker and defender boats on a 100 m x 100 m patch of water, target at (50, 50).
+
+    The attacker wins by getting within ``target_radius`` (5 m) of the target, the defender by
+    getting within ``capture_radius`` (5 m) of the attacker or by surviving ``max_steps``
+    decision steps (a truncation). A boat that leaves the arena loses (the other wins); hull
+    contact (``collision_distance``, 2 m, checked after capture) ends the episode as a loss for
+    both. ``envs/usv/rewards.py`` gives the order in which these are checked.
+
+    Agents ``attacker`` and ``defender``; ``agent_kind(a)`` is the agent's name and
+    ``agent_team(a)`` is ``""`` (no teams).
+
+    Action, both agents: ``Box(-1, 1, (2,), float32)``. Throttle = clamp(a0, 0.2, 1) times
+    the boat's max thrust (no brake, no reverse); rudder = clamp(a1, -1, 1) times 40 degrees.
+    The thrust acts at the stern, turned by the rudder: a positive rudder turns the boat to
+    port (counter-clockwise, yaw increasing). Finite out-of-range values are clipped; a wrong
+    shape, NaN or inf raises ``ValueError`` and leaves the env untouched.
+
+    Observation, both agents: ``Box((12,), float32)``, local, in the world frame (x east,
+    y north), positions divided by 50 m (``POS_SCALE``), velocities by 5 m/s (``VEL_SCALE``):
+
+    ====  ======================  =====================================================
+    slot  name                    value
+    ====  ======================  =====================================================
+    0     own_x                   (x - 50) / 50, in [-1, 1] inside the arena
+    1     own_y                   (y - 50) / 50
+    2     own_cos_yaw             cos(heading)
+    3     own_sin_yaw             sin(heading)
+    4     own_vx                  vx / 5
+    5     own_vy                  vy / 5
+    6     own_target_distance     d(self, target) / 50
+    7     enemy_visible           1 if d(self, enemy) <= obs_range, else 0
+    8     enemy_rel_x             (x_enemy - x) / 50, 0 when not visible
+    9     enemy_rel_y             (y_enemy - y) / 50, 0 when not visible
+    10    enemy_rel_vx            (vx_enemy - vx) / 5, 0 when not visible
+    11    enemy_rel_vy            (vy_enemy - vy) / 5, 0 when not visible
+    ====  ======================  =====================================================
+
+    Rewards: named terms (``rewards.ATTACKER_TERMS``, ``rewards.DEFENDER_TERMS``) weighted by
+    ``config.reward_scales``, each reported per step in ``infos[agent]["reward_terms"]``. At
+    an agent's last step ``infos[agent]`` also holds ``success`` (it won) and ``outcome``.
+
+    Config: the keyword arguments are the fields of ``USVConfig``; ``render_mode`` may be
+    ``None`` or ``"rgb_array"`` (frames from the top-down camera).
+    """
+
+    metadata = {"name": "usv_duel_v0", "render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, render_mode: str | None = None, **config: Any) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"usv: render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = USVConfig.from_kwargs(**config)
+        self.render_mode = render_mode
+        self.possible_agents = list(AGENTS)
+        self.agents: list[str] = []
+
+        self.model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+        self.model.opt.timestep = self.config.timestep
+        self.data = mujoco.MjData(self.model)
+        self._check_layout()
+        # Views into mjData (valid for the env's life) and constants of the step.
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._ctrl = self.data.ctrl
+        cfg = self.config
+        self._thrust = (cfg.attacker_max_thrust, cfg.defender_max_thrust)
+        self._min_throttle = cfg.min_throttle
+        self._max_rudder = math.radians(cfg.max_rudder_deg)
+        self._scales = cfg.reward_scales
+
+        self._action_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in AGENTS}
+        self._observation_spaces = {a: spaces.Box(_OBS_LOW, _OBS_HIGH) for a in AGENTS}
+        self._rng: np.random.Generator | None = None
+        self._steps = 0
+        self._renderer: mujoco.Renderer | None = None
+
+    def _check_layout(self) -> None:
+        """The step reads qpos/qvel as [ax, ay, ayaw, dx, dy, dyaw] and ctrl as
+        [a_surge, a_sway, d_surge, d_sway]; fail loudly if usv.xml no longer matches."""
+        m = self.model
+        qpos = [m.joint(j).qposadr[0] for a in AGENTS for j in JOINTS[a]]
+        dofs = [m.joint(j).dofadr[0] for a in AGENTS for j in JOINTS[a]]
+        acts = [m.actuator(n[a]).id for a in AGENTS for n in (SURGE_ACTUATORS, SWAY_ACTUATORS)]
+        if qpos != list(range(6)) or dofs != list(range(6)) or acts != list(range(4)):
+            raise RuntimeError("usv: usv.xml joint/actuator order differs from the env's")
+
+    # ---- PettingZoo API ------------------------------------------------------------------
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._observation_spaces[self._known(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._action_spaces[self._known(agent)]
+
+    def agent_kind(self, agent: str) -> str:
+        """``"attacker"`` or ``"defender"`` (the agent's name)."""
+        return self._known(agent)
+
+    def agent_team(self, agent: str) -> str:
+        """``""``: the duel has no teams."""
+        self._known(agent)
+        return ""
+
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        u = self._rng.random(10)
+        mujoco.mj_resetData(self.model, self.data)
+        ax, ay = _spawn(SPAWN[ATTACKER], u[0], u[1], u[2], u[3])
+        dx, dy = _spawn(SPAWN[DEFENDER], u[5], u[6], u[7], u[8])
+        self._qpos[:] = (ax, ay, math.pi * (2.0 * u[4] - 1.0), dx, dy, math.pi * (2.0 * u[9] - 1.0))
+        mujoco.mj_forward(self.model, self.data)
+        self._steps = 0
+        self.agents = list(AGENTS)
+        obs_a, obs_d, _ = self._observe()
+        return {ATTACKER: obs_a, DEFENDER: obs_d}, {ATTACKER: {}, DEFENDER: {}}
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if not self.agents:
+            raise ValueError("usv: step() called with no live agents; call reset() first")
+        if len(actions) != 2:
+            for agent in actions:
+                self._known_action_key(agent)
+        a0, a1 = _checked_action(actions, ATTACKER)
+        b0, b1 = _checked_action(actions, DEFENDER)
+        if len(actions) != 2:
+            raise ValueError(f"usv: actions must have exactly the keys {list(AGENTS)}")
+        # All input is valid: now touch the state.
+        lo, rmax, ctrl = self._min_throttle, self._max_rudder, self._ctrl
+        thrust = self._thrust[0] * min(max(a0, lo), 1.0)
+        rudder = rmax * min(max(a1, -1.0), 1.0)
+        ctrl[0] = thrust * math.cos(rudder)
+        ctrl[1] = -thrust * math.sin(rudder)  # thrust turned to starboard: the bow goes to port
+        thrust = self._thrust[1] * min(max(b0, lo), 1.0)
+        rudder = rmax * min(max(b1, -1.0), 1.0)
+        ctrl[2] = thrust * math.cos(rudder)
+        ctrl[3] = -thrust * math.sin(rudder)
+        mujoco.mj_step(self.model, self.data, self.config.frame_skip)
+        self._steps += 1
+        return self._transition()
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame (H, W, 3) uint8 from the top-down camera, or None without render_mode."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            cfg = self.config
+            self._renderer = mujoco.Renderer(self.model, cfg.render_height, cfg.render_width)
+        mujoco.mj_forward(self.model, self.data)  # kinematics of the current state
+        self._renderer.update_scene(self.data, camera=CAMERA)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ---- internals -----------------------------------------------------------------------
+
+    def _known(self, agent: str) -> str:
+        if agent not in AGENTS:
+            raise ValueError(f"usv: unknown agent {agent!r}; agents are {list(AGENTS)}")
+        return agent
+
+    def _known_action_key(self, agent: Any) -> None:
+        if agent not in AGENTS:
+            raise ValueError(f"usv: action for unknown agent {agent!r}; agents are {list(AGENTS)}")
+
+    def _observe(self) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+        """Both observations and the quantities the rules need."""
+        x0, y0, h0, x1, y1, h1 = self._qpos.tolist()
+        u0, v0, _, u1, v1, _ = self._qvel.tolist()
+        cx, cy = TARGET
+        ps, vs = 1.0 / POS_SCALE, 1.0 / VEL_SCALE
+        d_target0 = math.hypot(x0 - cx, y0 - cy)
+        d_target1 = math.hypot(x1 - cx, y1 - cy)
+        rx, ry = x1 - x0, y1 - y0
+        d_pair = math.hypot(rx, ry)
+        if d_pair <= self.config.obs_range:
+            e0 = (1.0, rx * ps, ry * ps, (u1 - u0) * vs, (v1 - v0) * vs)
+            e1 = (1.0, -e0[1], -e0[2], -e0[3], -e0[4])
+        else:
+            e0 = e1 = _NO_ENEMY
+        obs_a = np.array(
+            ((x0 - cx) * ps, (y0 - cy) * ps, math.cos(h0), math.sin(h0), u0 * vs, v0 * vs,
+             d_target0 * ps, *e0),
+            dtype=np.float32,
+        )  # fmt: skip
+        obs_d = np.array(
+            ((x1 - cx) * ps, (y1 - cy) * ps, math.cos(h1), math.sin(h1), u1 * vs, v1 * vs,
+             d_target1 * ps, *e1),
+            dtype=np.float32,
+        )  # fmt: skip
+        out0 = not (0.0 <= x0 <= ARENA_SIZE and 0.0 <= y0 <= ARENA_SIZE)
+        out1 = not (0.0 <= x1 <= ARENA_SIZE and 0.0 <= y1 <= ARENA_SIZE)
+        return obs_a, obs_d, (d_target0, d_pair, out0, out1)
+
+    def _transition(self) -> tuple[dict, dict, dict, dict, dict]:
+        obs_a, obs_d, (d_target, d_pair, out0, out1) = self._observe()
+        s = self._scales
+        terms_a = {
+            "target_distance": s.target_distance * rewards.target_distance(d_target),
+            "defender_proximity": s.defender_proximity * rewards.defender_proximity(d_pair),
+            "win": 0.0,
+            "lose": 0.0,
+            "out_of_bounds": 0.0,
+            "collision": 0.0,
+        }
+        terms_d = {
+            "attacker_distance": s.attacker_distance * rewards.attacker_distance(d_pair),
+            "win": 0.0,
+            "lose": 0.0,
+            "out_of_bounds": 0.0,
+            "collision": 0.0,
+        }
+        info_a = {"reward_terms": terms_a}
+        info_d = {"reward_terms": terms_d}
+        done = False
+        truncated = False
+        cfg = self.config
+        if (
+            out0
+            or out1
+            or d_target <= cfg.target_radius
+            or d_pair <= cfg.capture_radius
+            or d_pair <= cfg.collision_distance
+            or self._steps >= cfg.max_steps
+        ):
+            ending = rewards.resolve_outcome(
+                out0,
+                out1,
+                d_target,
+                d_pair,
+                self._steps >= cfg.max_steps,
+                cfg.target_radius,
+                cfg.capture_radius,
+                cfg.collision_distance,
+            )
+            if ending is not None:
+                outcome, result_a, result_d = ending
+                terms_a[result_a] = rewards.terminal_reward(result_a, s)
+                terms_d[result_d] = rewards.terminal_reward(result_d, s)
+                info_a.update(success=result_a == rewards.WIN, outcome=outcome)
+                info_d.update(success=result_d == rewards.WIN, outcome=outcome)
+                truncated = outcome == rewards.TIMEOUT
+                done = not truncated
+                self.agents = []
+        rew = {ATTACKER: sum(terms_a.values()), DEFENDER: sum(terms_d.values())}
+        return (
+            {ATTACKER: obs_a, DEFENDER: obs_d},
+            rew,
+            {ATTACKER: done, DEFENDER: done},
+            {ATTACKER: truncated, DEFENDER: truncated},
+            {ATTACKER: info_a, DEFENDER: info_d},
+        )
+
+
+def _spawn(area: tuple, side: float, mirror: float, a: float, b: float) -> tuple[float, float]:
+    """A point of a spawn area from four uniform [0, 1) numbers."""
+    strip_lo, strip_hi, span = area
+    strip = strip_lo if side < 0.5 else strip_hi
+    p = strip[0] + (strip[1] - strip[0]) * a
+    q = span[0] + (span[1] - span[0]) * b
+    return (q, p) if mirror < 0.5 else (p, q)
+
+
+def _checked_action(actions: dict[str, Any], agent: str) -> tuple[float, float]:
+    """The agent's action as two finite floats, or ``ValueError`` naming agent and problem."""
+    try:
+        a = actions[agent]
+    except KeyError:
+        raise ValueError(f"usv: no action for agent {agent!r}") from None
+    if type(a) is np.ndarray and a.shape == (2,) and a.dtype.kind == "f":
+        a0, a1 = a.tolist()
+    else:
+        try:
+            arr = np.asarray(a, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"usv: action for agent {agent!r} is not numeric: {err}") from None
+        if arr.shape != (2,):
+            raise ValueError(
+                f"usv: action for agent {agent!r} has shape {arr.shape}, expected (2,)"
+            )
+        a0, a1 = arr.tolist()
+    if not (math.isfinite(a0) and math.isfinite(a1)):
+        raise ValueError(f"usv: action for agent {agent!r} is not finite (NaN or inf): {[a0, a1]}")
+    return a0, a1

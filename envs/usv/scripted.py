@@ -1,0 +1,131 @@
+"""Scripted reference players of the USV duel.
+
+They read the same 12-float observation a learned agent gets (slots in ``USVDuelEnv``'s
+docstring) and return an action ``np.float32`` array of shape (2,): [throttle, rudder].
+All steer with a proportional rudder on the heading error, full throttle.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from envs.usv.env import ATTACKER, DEFENDER, POS_SCALE, VEL_SCALE
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _rudder_towards(obs: np.ndarray, dx: float, dy: float, gain: float) -> float:
+    """Rudder in [-1, 1] turning the bow towards the direction (dx, dy); positive is to port."""
+    error = math.atan2(dy, dx) - math.atan2(obs[3], obs[2])
+    error = (error + math.pi) % _TWO_PI - math.pi
+    return min(max(gain * error, -1.0), 1.0)
+
+
+class ScriptedDefender:
+    """Intercepts the attacker: pure pursuit of the point where the attacker will be.
+
+    The aim point is the attacker's position plus its velocity times a lead time
+    ``lead * distance / speed`` (the time to cover the distance at ``speed``), capped at
+    ``max_lead_time``. While the attacker is out of sight it heads for the target.
+    """
+
+    def __init__(
+        self, lead: float = 1.0, speed: float = 5.0, max_lead_time: float = 4.0, gain: float = 2.0
+    ) -> None:
+        self.lead, self.speed, self.max_lead_time, self.gain = lead, speed, max_lead_time, gain
+
+    def reset(self, seed: int | None = None) -> None:
+        """Deterministic: nothing to reset."""
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        o = obs.tolist()
+        if o[7] > 0.5:
+            rx, ry = o[8] * POS_SCALE, o[9] * POS_SCALE
+            evx, evy = (o[4] + o[10]) * VEL_SCALE, (o[5] + o[11]) * VEL_SCALE
+            t = min(self.lead * math.hypot(rx, ry) / self.speed, self.max_lead_time)
+            dx, dy = rx + evx * t, ry + evy * t
+        else:
+            dx, dy = -o[0], -o[1]
+        return np.array((1.0, _rudder_towards(o, dx, dy, self.gain)), dtype=np.float32)
+
+
+class ScriptedAttacker:
+    """Heads for the target and evades the defender.
+
+    When the straight course to the target passes within ``clearance`` metres of a visible
+    defender, it steers along the tangent of that clearance circle on the side nearer the
+    target course; within ``flee_distance`` it turns straight away from the defender. Near
+    the arena's edge it turns inwards.
+    """
+
+    def __init__(
+        self,
+        clearance: float = 9.0,
+        flee_distance: float = 7.0,
+        wall_margin: float = 6.0,
+        gain: float = 2.0,
+    ) -> None:
+        self.clearance, self.flee_distance = clearance, flee_distance
+        self.wall_margin, self.gain = wall_margin, gain
+
+    def reset(self, seed: int | None = None) -> None:
+        """Deterministic: nothing to reset."""
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        o = obs.tolist()
+        tx, ty = -o[0] * POS_SCALE, -o[1] * POS_SCALE  # to the target, metres
+        target_bearing = math.atan2(ty, tx)
+        bearing = target_bearing
+        if o[7] > 0.5:
+            rx, ry = o[8] * POS_SCALE, o[9] * POS_SCALE
+            d = math.hypot(rx, ry)
+            enemy_bearing = math.atan2(ry, rx)
+            off = (target_bearing - enemy_bearing + math.pi) % _TWO_PI - math.pi
+            if d < self.flee_distance:
+                bearing = enemy_bearing + math.pi
+            elif d < math.hypot(tx, ty) + self.clearance:
+                half_width = math.asin(min(1.0, self.clearance / d))
+                if abs(off) < half_width:  # the course to the target passes the defender
+                    bearing = enemy_bearing + math.copysign(half_width, off)
+        dx, dy = math.cos(bearing), math.sin(bearing)
+        # Turn inwards near the edges (own position in metres from the arena's centre).
+        limit = POS_SCALE - self.wall_margin
+        px, py = o[0] * POS_SCALE, o[1] * POS_SCALE
+        if abs(px) > limit:
+            dx -= math.copysign(2.0, px)
+        if abs(py) > limit:
+            dy -= math.copysign(2.0, py)
+        return np.array((1.0, _rudder_towards(o, dx, dy, self.gain)), dtype=np.float32)
+
+
+class RandomPlayer:
+    """Uniform random actions in [-1, 1]^2 from its own seeded generator (a baseline)."""
+
+    def __init__(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self._rng.uniform(-1.0, 1.0, 2).astype(np.float32)
+
+
+def make_scripted(agent: str, style: str = "heuristic", **kwargs: Any):
+    """The scripted player for ``agent``: ``style="heuristic"`` (``ScriptedAttacker`` or
+    ``ScriptedDefender``, ``kwargs`` their parameters) or ``"random"`` (``RandomPlayer``)."""
+    if agent not in (ATTACKER, DEFENDER):
+        raise ValueError(f"usv: unknown agent {agent!r}; agents are {[ATTACKER, DEFENDER]}")
+    if style == "random":
+        return RandomPlayer(**kwargs)
+    if style != "heuristic":
+        raise ValueError(f"usv: unknown scripted style {style!r}; known: 'heuristic', 'random'")
+    cls = ScriptedAttacker if agent == ATTACKER else ScriptedDefender
+    try:
+        return cls(**kwargs)
+    except TypeError as err:
+        raise ValueError(f"usv: bad parameters for the scripted {agent}: {err}") from None

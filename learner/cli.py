@@ -1,0 +1,145 @@
+"""``mpo``: the command line.
+
+    mpo train [--serial] [--env usv] [--algo mpo] [--scenes M] [--steps N] ...
+
+Flags override the ``--config`` YAML file, which overrides the defaults of
+``learner.config.TrainConfig``. Every value is validated before anything runs;
+a bad one ends the command with one line naming it (exit code 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from learner.config import ALGOS, ConfigError, TrainConfig, merge
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text.replace("_", ""))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mpo",
+        description="MPO: multi-agent PPO over many parallel MuJoCo scenes.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    train = sub.add_parser(
+        "train",
+        help="train policies (default: USV duel, MPO, on an embedded local Ray)",
+        description="Train policies. Without --serial: a learner service and one Ray actor "
+        "per scene (an embedded local Ray unless --address). With --serial: everything "
+        "in this process.",
+    )
+    train.add_argument("--serial", action="store_true", help="run in one process, without Ray")
+    train.add_argument("--env", help="usv, soccer or gym:<id> (default usv)")
+    train.add_argument("--algo", choices=ALGOS, help="mpo (default), ippo or maddpg")
+    train.add_argument("--scenes", type=_positive_int,
+                       help="M parallel scenes (default: 4 serial, the CPU count distributed)")
+    train.add_argument("--steps", type=_positive_int, help="budget in env steps (default 200,000)")
+    train.add_argument("--seed", type=_non_negative_int, help="run seed (default 0)")
+    train.add_argument("--out", type=Path, help="run directory (default runs/<env>-<algo>-s<seed>)")
+    train.add_argument("--config", type=Path, help="YAML file of TrainConfig settings")
+    train.add_argument("--resume", type=Path, metavar="DIR",
+                       help="continue the run in DIR from its last checkpoint")
+    train.add_argument("--eval-episodes", type=_non_negative_int,
+                       help="evaluation episodes per agent at the start and the end")
+    train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def load_config(args: argparse.Namespace) -> TrainConfig:
+    data: dict[str, Any] = {}
+    if args.resume is not None:
+        path = args.resume / "config.yaml"
+        if not path.exists():
+            raise ConfigError(f"--resume: {args.resume} has no config.yaml (not a run directory)")
+        data = yaml.safe_load(path.read_text()) or {}
+    if args.config is not None:
+        if not args.config.exists():
+            raise ConfigError(f"--config: no such file {args.config}")
+        try:
+            loaded = yaml.safe_load(args.config.read_text()) or {}
+        except yaml.YAMLError as err:
+            raise ConfigError(f"--config: {args.config} is not valid YAML: {err}") from None
+        if not isinstance(loaded, dict):
+            raise ConfigError(f"--config: {args.config} must hold a mapping of settings")
+        data = merge(data, loaded)
+    flags = {
+        "env": args.env,
+        "algo": args.algo,
+        "scenes": args.scenes,
+        "steps": args.steps,
+        "seed": args.seed,
+        "eval_episodes": args.eval_episodes,
+    }
+    data = merge(data, {k: v for k, v in flags.items() if v is not None})
+    if "scenes" not in data and not args.serial:
+        data["scenes"] = os.cpu_count() or 1
+    return TrainConfig.from_dict(data).with_algo_defaults()
+
+
+def default_out(cfg: TrainConfig) -> Path:
+    name = cfg.env.replace(":", "-").replace("/", "-")
+    return Path("runs") / f"{name}-{cfg.algo}-s{cfg.seed}"
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    cfg = load_config(args)
+    out = args.resume or args.out or default_out(cfg)
+    if args.resume is None and (out / "checkpoints" / "latest.pt").exists():
+        raise ConfigError(f"--out: {out} already holds a run; use --resume {out} or another --out")
+    if args.serial:
+        from learner.trainer import SerialTrainer, format_summary
+
+        trainer = SerialTrainer(cfg, out, resume=args.resume is not None, device=args.device,
+                                progress=not args.no_progress)
+        summary = trainer.train()
+    else:
+        from learner.launch import launch, format_summary
+
+        summary = launch(cfg, out, resume=args.resume is not None, device=args.device,
+                         progress=not args.no_progress)
+    print(format_summary(summary))
+    print(f"run directory: {out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "train":
+            return cmd_train(args)
+    except ConfigError as err:
+        print(f"mpo {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    parser.error(f"unknown command {args.command}")
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""Acting without torch: an actor's weights as plain numpy arrays, and the
+forward pass and sampling a scene runs at every step.
+
+A batch-1 torch forward of a 3 x 256 MLP costs ~40 us on this kind of machine,
+the same products in numpy ~14 us, so scene workers act with ``NumpyActor``.
+``ActorWeights`` is also what the weights broadcast carries: a head name and
+named arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+HEADS = ("gaussian", "categorical", "deterministic")
+_LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+@dataclass
+class ActorWeights:
+    """An actor, exported: ``head`` says how its output becomes an action.
+
+    arrays: ``w0, b0, w1, b1, ...`` (``w`` of shape [in, out]), and per head
+    ``log_std`` [act_dim] (gaussian), ``low``/``high`` [act_dim] and
+    ``noise_std`` [] (deterministic Box), nothing more (categorical).
+    """
+
+    head: str
+    arrays: dict[str, np.ndarray]
+
+    @property
+    def num_layers(self) -> int:
+        return sum(1 for k in self.arrays if k.startswith("w"))
+
+
+class NumpyActor:
+    """``act(obs) -> (actions, logp)`` for a batch of observations of one policy."""
+
+    def __init__(self, weights: ActorWeights):
+        if weights.head not in HEADS:
+            raise ValueError(f"actor head: unknown {weights.head!r}; known: {HEADS}")
+        self.head = weights.head
+        a = weights.arrays
+        n = weights.num_layers
+        self._layers = [
+            (np.ascontiguousarray(a[f"w{i}"], np.float32), np.asarray(a[f"b{i}"], np.float32))
+            for i in range(n)
+        ]
+        if self.head == "gaussian":
+            self._log_std = np.asarray(a["log_std"], np.float32)
+            self._std = np.exp(self._log_std)
+        self._box = "low" in a
+        if self._box:
+            self._low = np.asarray(a["low"], np.float32)
+            self._high = np.asarray(a["high"], np.float32)
+            self._noise = float(a["noise_std"])
+
+    def forward(self, obs: np.ndarray) -> np.ndarray:
+        x = obs
+        last = len(self._layers) - 1
+        for i, (w, b) in enumerate(self._layers):
+            x = x @ w
+            x += b
+            if i < last:
+                np.tanh(x, out=x)
+        return x
+
+    def act(
+        self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Sample actions for ``obs`` [N, obs_dim]: ``(actions, logp [N, K])``."""
+        out = self.forward(obs)
+        if self.head == "gaussian":
+            if deterministic:
+                return out, np.zeros_like(out)
+            eps = rng.standard_normal(out.shape, dtype=np.float32)
+            logp = -0.5 * eps * eps - self._log_std - _LOG_SQRT_2PI
+            return out + self._std * eps, logp
+        if self.head == "categorical" or not self._box:
+            shifted = out - out.max(axis=-1, keepdims=True)
+            logsm = shifted - np.log(np.exp(shifted).sum(axis=-1, keepdims=True))
+            if deterministic:
+                act = logsm.argmax(axis=-1)
+            else:
+                gumbel = -np.log(-np.log(rng.random(out.shape, dtype=np.float32) + 1e-20) + 1e-20)
+                act = (logsm + gumbel).argmax(axis=-1)
+            return act.astype(np.int64), np.take_along_axis(logsm, act[:, None], axis=-1)
+        # deterministic Box actor (MADDPG): tanh squashed into the bounds, plus exploration noise
+        act = self._low + (np.tanh(out) + 1.0) * 0.5 * (self._high - self._low)
+        if not deterministic and self._noise > 0:
+            act = act + self._noise * (self._high - self._low) * 0.5 * rng.standard_normal(
+                act.shape, dtype=np.float32
+            )
+            np.clip(act, self._low, self._high, out=act)
+        return act.astype(np.float32), np.zeros((act.shape[0], act.shape[1]), np.float32)

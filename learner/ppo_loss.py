@@ -1,0 +1,64 @@
+"""The PPO losses, written out as in the papers.
+
+Two ratio modes (SPEC section 1):
+
+- ``ratio`` (Schulman et al. 2017): r = exp(logp - logp_old), clipped to
+  [1 - eps, 1 + eps]; L = -mean(min(r A, clip(r) A)).
+- ``difference`` (the MPO paper, Sec. 4.3): r = p - p_old with probabilities
+  (densities, per action dimension, for Box actions), clipped to [-eps, eps];
+  L = -mean(min(r A, clip(r) A)). It avoids dividing by a vanishing p_old.
+
+Both are safe when probabilities are tiny: log-ratios are clamped before
+``exp`` and log-probs before they become probabilities.
+"""
+
+from __future__ import annotations
+
+import torch
+
+LOG_RATIO_LIMIT = 20.0  # exp(20) ~ 5e8: a bigger ratio only means "clipped"
+LOGP_MAX = 10.0  # a density above e^10 is treated as e^10
+
+
+def surrogate_loss(
+    logp: torch.Tensor,
+    logp_old: torch.Tensor,
+    adv: torch.Tensor,
+    eps: float,
+    mode: str = "ratio",
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Clipped policy loss. ``logp``, ``logp_old``: [B, K] per action dimension
+    (K = 1 for Discrete); ``adv``: [B]. Returns the loss and statistics
+    (``approx_kl``, ``clipfrac``) as in CleanRL."""
+    if mode == "ratio":
+        log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+        ratio = log_ratio.exp()
+        unclipped = ratio * adv
+        clipped = ratio.clamp(1.0 - eps, 1.0 + eps) * adv
+        loss = -torch.min(unclipped, clipped).mean()
+        clipfrac = ((ratio - 1.0).abs() > eps).float().mean()
+    elif mode == "difference":
+        diff = logp.clamp(max=LOGP_MAX).exp() - logp_old.clamp(max=LOGP_MAX).exp()
+        a = adv.unsqueeze(-1)
+        unclipped = diff * a
+        clipped = diff.clamp(-eps, eps) * a
+        loss = -torch.min(unclipped, clipped).mean()
+        clipfrac = (diff.abs() > eps).float().mean()
+        log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+    else:
+        raise ValueError(f"ratio_mode: unknown {mode!r}")
+    with torch.no_grad():
+        # http://joschu.net/blog/kl-approx.html, the estimator CleanRL logs
+        approx_kl = ((log_ratio.exp() - 1.0) - log_ratio).mean()
+    return loss, {"approx_kl": approx_kl.detach(), "clipfrac": clipfrac.detach()}
+
+
+def value_loss(values: torch.Tensor, returns: torch.Tensor) -> torch.Tensor:
+    """0.5 * mean squared error of V against the GAE returns."""
+    return 0.5 * (values - returns).pow(2).mean()
+
+
+def explained_variance(values, returns) -> float:
+    """1 - Var(returns - V) / Var(returns); nan when the returns do not vary."""
+    var = float(returns.var())
+    return float("nan") if var == 0 else 1.0 - float((returns - values).var()) / var

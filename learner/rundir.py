@@ -1,0 +1,135 @@
+"""A run directory: what a training run leaves behind, the same for the serial
+and the distributed mode.
+
+    config.yaml        the full, validated config
+    metrics.jsonl      one JSON line per update
+    checkpoints/       latest.pt (+ ckpt-<version>.pt), written atomically
+    tb/                TensorBoard event files
+    summary.json       evaluation against the scripted opponents, at the end
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+LATEST = "latest.pt"
+
+
+class RunDir:
+    def __init__(self, path: str | os.PathLike, tensorboard: bool = True):
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.ckpt_dir = self.path / "checkpoints"
+        self.ckpt_dir.mkdir(exist_ok=True)
+        self._tb = None
+        self._tensorboard = tensorboard
+
+    # -- config ---------------------------------------------------------------
+    def write_config(self, config: dict[str, Any]) -> None:
+        atomic_write_bytes(self.path / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+
+    def read_config(self) -> dict[str, Any]:
+        return yaml.safe_load((self.path / "config.yaml").read_text())
+
+    # -- metrics --------------------------------------------------------------
+    def log(self, row: dict[str, Any]) -> None:
+        clean = {k: _jsonable(v) for k, v in row.items()}
+        with open(self.path / "metrics.jsonl", "a") as f:
+            f.write(json.dumps(clean) + "\n")
+        if self._tensorboard:
+            if self._tb is None:
+                from torch.utils.tensorboard import SummaryWriter
+
+                self._tb = SummaryWriter(str(self.path / "tb"))
+            step = int(row.get("charts/env_steps", 0))
+            for key, value in clean.items():
+                if isinstance(value, int | float) and value is not None:
+                    self._tb.add_scalar(key, value, step)
+            self._tb.flush()
+
+    def metrics(self) -> list[dict[str, Any]]:
+        path = self.path / "metrics.jsonl"
+        if not path.exists():
+            return []
+        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+    def truncate_metrics(self, updates: int) -> None:
+        """Keep only the lines up to ``updates`` (on resume: drop lines logged after
+        the checkpoint we resume from, so the file has no duplicates)."""
+        rows = [r for r in self.metrics() if r.get("updates", 0) <= updates]
+        text = "".join(json.dumps(r) + "\n" for r in rows)
+        atomic_write_bytes(self.path / "metrics.jsonl", text.encode())
+
+    # -- checkpoints ----------------------------------------------------------
+    def save_checkpoint(self, state: dict[str, Any], version: int, keep: int = 3) -> Path:
+        path = self.ckpt_dir / f"ckpt-{version:06d}.pt"
+        atomic_torch_save(state, path)
+        atomic_torch_save(state, self.ckpt_dir / LATEST)
+        old = sorted(self.ckpt_dir.glob("ckpt-*.pt"))[:-keep]
+        for p in old:
+            p.unlink(missing_ok=True)
+        return path
+
+    def latest_checkpoint(self) -> Path | None:
+        path = self.ckpt_dir / LATEST
+        return path if path.exists() else None
+
+    def load_checkpoint(self, path: Path | None = None) -> dict[str, Any]:
+        path = path or self.latest_checkpoint()
+        if path is None:
+            raise FileNotFoundError(f"no checkpoint in {self.ckpt_dir}")
+        return torch.load(path, map_location="cpu", weights_only=False)
+
+    def write_json(self, name: str, data: dict[str, Any]) -> None:
+        atomic_write_bytes(self.path / name, json.dumps(data, indent=2).encode())
+
+    def close(self) -> None:
+        if self._tb is not None:
+            self._tb.close()
+            self._tb = None
+
+
+def atomic_write_bytes(path: Path, data: bytes, mode: int | None = None) -> None:
+    """Write to a temp file in the same folder, fsync, rename: a reader (or a kill)
+    sees the old file or the new one, never half of one."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        if mode is not None:
+            os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_torch_save(state: dict[str, Any], path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if hasattr(value, "item"):
+        return _jsonable(value.item())
+    return value

@@ -1,0 +1,131 @@
+"""Plays one scene: steps a PettingZoo ``ParallelEnv`` with the current actors
+and records each finished episode as an ``Episode``.
+
+No Ray and no gRPC here; the serial trainer, the Ray scene worker and the
+evaluator all drive this class. Inference is numpy (``NumpyActor``), one call
+per policy per step, never a call to another process.
+
+Seeding: episode ``k`` of scene ``s`` of a run with seed ``seed`` resets the env
+with a seed drawn from ``SeedSequence([seed, s, k])`` and samples actions from a
+generator of the same sequence, so any episode can be replayed from its three
+numbers, and a resumed run continues the same stream.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from learner.episode import AgentTrajectory, Episode
+from learner.inference import ActorWeights, NumpyActor
+from learner.mapping import PolicyMapping
+
+SCRIPTED = "scripted"  # policy id recorded for agents played by a scripted opponent
+
+
+def episode_seeds(seed: int, scene_id: int, episode_index: int) -> tuple[int, np.random.Generator]:
+    """The env reset seed and the action-sampling generator of one episode."""
+    ss = np.random.SeedSequence([seed, scene_id, episode_index])
+    env_seed, act_seed = ss.generate_state(2)
+    return int(env_seed), np.random.default_rng(int(act_seed))
+
+
+class SceneRunner:
+    """One scene: an env, the actors of its agents, and an episode counter."""
+
+    def __init__(
+        self,
+        env,
+        mapping: PolicyMapping,
+        scene_id: int,
+        seed: int,
+        worker_id: str = "serial",
+        deterministic: bool = False,
+    ):
+        self.env = env
+        self.mapping = mapping
+        self.scene_id = scene_id
+        self.seed = seed
+        self.worker_id = worker_id
+        self.deterministic = deterministic
+        self.episode_index = 0
+        self.agents = list(env.possible_agents)
+        self.policy_of = {a: mapping.policy_for(a, scene_id) for a in self.agents}
+        self.actors: dict[str, NumpyActor] = {}
+        self.version = -1
+
+    def set_weights(self, weights: dict[str, ActorWeights], version: int) -> None:
+        """Use these actors from the next episode on."""
+        needed = set(self.policy_of.values())
+        self.actors = {pid: NumpyActor(w) for pid, w in weights.items() if pid in needed}
+        self.version = version
+
+    def run_episode(self, scripted: dict[str, Callable] | None = None) -> Episode:
+        """Play one whole episode. Agents in ``scripted`` act through those callables
+        (``policy(obs) -> action``) and are recorded with policy id ``"scripted"``."""
+        scripted = scripted or {}
+        env_seed, rng = episode_seeds(self.seed, self.scene_id, self.episode_index)
+        self.episode_index += 1
+        for agent, policy in scripted.items():
+            if hasattr(policy, "reset"):
+                policy.reset(seed=env_seed)
+        obs, _ = self.env.reset(seed=env_seed)
+        groups: dict[str, list[str]] = {}
+        for agent in self.agents:
+            if agent not in scripted:
+                groups.setdefault(self.policy_of[agent], []).append(agent)
+        rec = {a: {"obs": [], "act": [], "logp": [], "rew": [], "term": [], "trunc": [], "succ": []}
+               for a in self.agents}
+        last_obs: dict[str, np.ndarray] = {}
+        outcome: dict[str, str] = {}
+        while self.env.agents:
+            live = self.env.agents
+            actions: dict = {}
+            logps: dict = {}
+            for pid, members in groups.items():
+                present = [a for a in members if a in obs]
+                if not present:
+                    continue
+                batch = np.stack([obs[a] for a in present]).astype(np.float32, copy=False)
+                act, logp = self.actors[pid].act(batch, rng, self.deterministic)
+                for i, agent in enumerate(present):
+                    actions[agent] = act[i]
+                    logps[agent] = logp[i]
+            for agent, policy in scripted.items():
+                if agent in obs:
+                    actions[agent] = policy(obs[agent])
+                    logps[agent] = np.zeros(1, np.float32)
+            next_obs, rewards, terms, truncs, infos = self.env.step(actions)
+            for agent in live:
+                r = rec[agent]
+                r["obs"].append(obs[agent])
+                r["act"].append(actions[agent])
+                r["logp"].append(logps[agent])
+                r["rew"].append(rewards[agent])
+                r["term"].append(terms[agent])
+                r["trunc"].append(truncs[agent])
+                info = infos.get(agent, {})
+                r["succ"].append(bool(info.get("success", False)))
+                if terms[agent] or truncs[agent]:
+                    last_obs[agent] = next_obs[agent]
+                    outcome[agent] = str(info.get("outcome", ""))
+            obs = next_obs
+        trajectories = {}
+        for agent in self.agents:
+            r = rec[agent]
+            pid = SCRIPTED if agent in scripted else self.policy_of[agent]
+            trajectories[agent] = AgentTrajectory(
+                agent=agent,
+                policy_id=pid,
+                version=self.version,
+                obs=np.asarray(r["obs"], np.float32),
+                actions=np.asarray(r["act"]),
+                logp=np.asarray(r["logp"], np.float32).reshape(len(r["rew"]), -1),
+                rewards=np.asarray(r["rew"], np.float32),
+                terminated=np.asarray(r["term"], bool),
+                truncated=np.asarray(r["trunc"], bool),
+                success=np.asarray(r["succ"], bool),
+                last_obs=np.asarray(last_obs.get(agent, r["obs"][-1] if r["obs"] else 0), np.float32),
+            )
+        return Episode(self.scene_id, self.worker_id, trajectories, outcome)
