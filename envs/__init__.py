@@ -7,7 +7,9 @@
 - ``"soccer"``: 2v2 soccer (``envs/soccer``), agents ``blue_goalie``,
   ``blue_striker``, ``red_goalie``, ``red_striker``;
 - ``"gym:<id>"``: any gymnasium environment, as a one-agent scene whose agent
-  is ``agent`` of kind ``agent`` (to check the PPO core on standard tasks).
+  is ``agent`` of kind ``agent`` (to check the PPO core on standard tasks);
+- ``"<module>:<callable>"``: your own PettingZoo ``ParallelEnv`` factory, e.g.
+  ``"my_pkg.scenes:HarbourEnv"``, imported by every process that hosts a scene.
 
 Every env returned here offers, besides the PettingZoo API:
 
@@ -39,10 +41,19 @@ _REGISTRY = {
 
 def _entry(name: str) -> tuple[Any, str, str]:
     if name not in _REGISTRY:
-        known = ", ".join([*ENV_NAMES, "gym:<id>"])
+        known = ", ".join([*ENV_NAMES, "gym:<id>", "<module>:<callable>"])
         raise ValueError(f"env: unknown env {name!r}; known: {known}")
     module_name, cls_name, scripted_name = _REGISTRY[name]
     return importlib.import_module(module_name), cls_name, scripted_name
+
+
+def _factory(name: str):
+    """The callable behind a ``"<module>:<callable>"`` env name."""
+    module_name, _, attr = name.partition(":")
+    try:
+        return getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"env: cannot import env factory {name!r}: {err}") from None
 
 
 def make(name: str, **config: Any):
@@ -53,6 +64,8 @@ def make(name: str, **config: Any):
         from envs.gym_scene import GymScene
 
         return GymScene(name[len("gym:") :], **config)
+    if ":" in name:
+        return _factory(name)(**config)
     module, cls_name, _ = _entry(name)
     return getattr(module, cls_name)(**config)
 
@@ -65,6 +78,11 @@ def scripted(name: str, agent: str, **kwargs: Any):
 
 def validate_name(name: str) -> None:
     """Raise ``ValueError`` if ``name`` is not an env ``make`` can build."""
-    if not isinstance(name, str) or not (name in _REGISTRY or name.startswith("gym:")):
-        known = ", ".join([*ENV_NAMES, "gym:<id>"])
+    if isinstance(name, str) and name.startswith("gym:"):
+        return
+    if isinstance(name, str) and ":" in name:
+        _factory(name)
+        return
+    if not isinstance(name, str) or name not in _REGISTRY:
+        known = ", ".join([*ENV_NAMES, "gym:<id>", "<module>:<callable>"])
         raise ValueError(f"env: unknown env {name!r}; known: {known}")

@@ -20,7 +20,7 @@ EVAL_SEED_OFFSET = 1_000_003  # eval episodes never reuse a training episode's s
 
 
 def has_scripted(env_name: str, agents: list[str]) -> bool:
-    if env_name.startswith("gym:"):
+    if ":" in env_name:  # gym:<id> and user factories have no scripted players
         return False
     try:
         for agent in agents:

@@ -365,9 +365,9 @@ class MADDPG:
         actor_loss = -critic(joint).mean() + ACTION_REG * out.pow(2).mean()
         _step(self.actor_optims[pid], actor_loss, actor, cfg.max_grad_norm)
         return {
-            "losses/critic_loss": float(critic_loss),
-            "losses/actor_loss": float(actor_loss),
-            "q_mean": float(q.mean()),
+            "losses/critic_loss": critic_loss.item(),
+            "losses/actor_loss": actor_loss.item(),
+            "q_mean": q.detach().mean().item(),
         }
 
     def _target_actions(

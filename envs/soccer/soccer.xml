@@ -7,13 +7,14 @@
   slide y and hinge z. Nothing touches the floor (it is only drawn), so gravity
   plays no part.
 
-  Geom groups: 0 = walls, 1 = goals, 2 = ball and players (all seen by the rays);
+  Geom groups: 0 = walls and goals, 1 = players, 2 = ball (all seen by the rays);
   3 = decoration (floor, lines, the players' noses), never seen by the rays.
+  The Euler integrator treats joint damping implicitly, so the damped slides are stable.
   Names are the constants at the top of env.py.
 -->
 <mujoco model="soccer">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.01" integrator="implicitfast" gravity="0 0 0"/>
+  <option timestep="0.01" integrator="Euler" gravity="0 0 0"/>
 
   <visual>
     <global offwidth="1280" offheight="720"/>
@@ -32,14 +33,14 @@
       <geom type="box" group="0" rgba="0.75 0.75 0.72 1" friction="0.3 0.005 0.0001"/>
     </default>
     <default class="goal">
-      <geom type="box" group="1" friction="0.3 0.005 0.0001"/>
+      <geom type="box" group="0" friction="0.3 0.005 0.0001"/>
     </default>
     <default class="deco">
       <geom contype="0" conaffinity="0" group="3" mass="0"/>
     </default>
     <default class="player">
       <joint damping="5" armature="0.05"/>
-      <geom type="box" size="0.5 0.5 0.5" mass="1" group="2" friction="0.3 0.005 0.0001"/>
+      <geom type="box" size="0.5 0.5 0.5" mass="1" group="1" friction="0.3 0.005 0.0001"/>
       <site size="0.05"/>
     </default>
   </default>
@@ -82,8 +83,8 @@
           contype="0" conaffinity="0" rgba="1 0.3 0.3 0.35"/>
 
     <body name="ball" pos="0 0 0.35">
-      <joint name="ball_x" type="slide" axis="1 0 0" damping="0.1" frictionloss="0.02"/>
-      <joint name="ball_y" type="slide" axis="0 1 0" damping="0.1" frictionloss="0.02"/>
+      <joint name="ball_x" type="slide" axis="1 0 0" damping="0.1"/>
+      <joint name="ball_y" type="slide" axis="0 1 0" damping="0.1"/>
       <joint name="ball_rot" type="hinge" axis="0 0 1" damping="0.01"/>
       <!-- dampratio 0.2: a bouncy contact, so a touch kicks the ball off (about 1.5x the
            player speed); solmix makes the ball's contact parameters win -->

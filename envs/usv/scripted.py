@@ -64,11 +64,13 @@ class ScriptedAttacker:
     def __init__(
         self,
         clearance: float = 9.0,
-        flee_distance: float = 7.0,
+        dodge_distance: float = 15.0,
+        flee_distance: float = 0.0,
         wall_margin: float = 6.0,
         gain: float = 2.0,
     ) -> None:
-        self.clearance, self.flee_distance = clearance, flee_distance
+        self.clearance, self.dodge_distance = clearance, dodge_distance
+        self.flee_distance = flee_distance
         self.wall_margin, self.gain = wall_margin, gain
 
     def reset(self, seed: int | None = None) -> None:
@@ -86,7 +88,7 @@ class ScriptedAttacker:
             off = (target_bearing - enemy_bearing + math.pi) % _TWO_PI - math.pi
             if d < self.flee_distance:
                 bearing = enemy_bearing + math.pi
-            elif d < math.hypot(tx, ty) + self.clearance:
+            elif d < min(self.dodge_distance, math.hypot(tx, ty) + self.clearance):
                 half_width = math.asin(min(1.0, self.clearance / d))
                 if abs(off) < half_width:  # the course to the target passes the defender
                     bearing = enemy_bearing + math.copysign(half_width, off)

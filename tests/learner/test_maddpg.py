@@ -140,7 +140,10 @@ def test_critic_input_layout_two_agents():
 
 def test_actor_export_matches_numpy_actor():
     spaces = {
-        "a": (box(4), gym.spaces.Box(np.array([0.2, -1.0]), np.array([1.0, 3.0]))),
+        "a": (
+            box(4),
+            gym.spaces.Box(np.array([0.2, -1.0], np.float32), np.array([1.0, 3.0], np.float32)),
+        ),
         "b": (box(3), gym.spaces.Discrete(5)),
     }
     _, mapping, specs = setup(spaces)
@@ -178,8 +181,7 @@ def test_box_actions_in_bounds_and_discrete_one_hot():
     algo = MADDPG(specs, mapping, MADDPGConfig(hidden=16, layers=2))
     obs = torch.randn(256, 3, generator=torch.Generator().manual_seed(0)) * 100.0
     with torch.no_grad():
-        for p in algo.actors["a"].parameters():
-            p.mul_(50.0)  # saturate the tanh
+        algo.actors["a"].net[-1].weight.mul_(1e4)  # saturate the output tanh
         a = algo.actors["a"].action(obs).numpy()
         b = algo.actors["b"].action(obs).numpy()
         st = gumbel_softmax_st(torch.randn(256, 4), tau=1.0, generator=torch.Generator())
@@ -200,7 +202,7 @@ def test_resume_equals_no_stop():
     }
     env, mapping, specs = setup(spaces)  # policies "x" (two agents, two layouts) and "y"
     cfg = MADDPGConfig(
-        hidden=16, layers=2, batch_size=32, updates_per_round=5, warmup_steps=20, buffer_size=100
+        hidden=16, layers=2, batch_size=32, updates_per_round=5, warmup_steps=40, buffer_size=100
     )
     rng = np.random.default_rng(3)
     lengths = {"x_0": 6, "x_1": 4, "y_0": 5}
@@ -209,7 +211,7 @@ def test_resume_equals_no_stop():
     a = MADDPG(specs, mapping, cfg, seed=7)
     for episodes in rounds[:2]:
         a.update(episodes, 0.0)
-    assert a.version == 1  # the first round (3 x 6 = 18 x-steps) was still warming up
+    assert a.version == 1  # round 1: 3 x (6 + 4) = 30 x-steps < 40, warming up
     state = copy.deepcopy(a.state_dict())
     b = MADDPG(specs, mapping, cfg, seed=99)
     b.load_state_dict(state)
