@@ -56,16 +56,26 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--serial", action="store_true", help="run in one process, without Ray")
     train.add_argument("--env", help="usv, soccer or gym:<id> (default usv)")
     train.add_argument("--algo", choices=ALGOS, help="mpo (default), ippo or maddpg")
-    train.add_argument("--scenes", type=_positive_int,
-                       help="M parallel scenes (default: 4 serial, the CPU count distributed)")
+    train.add_argument(
+        "--scenes",
+        type=_positive_int,
+        help="M parallel scenes (default: 4 serial, the CPU count distributed)",
+    )
     train.add_argument("--steps", type=_positive_int, help="budget in env steps (default 200,000)")
     train.add_argument("--seed", type=_non_negative_int, help="run seed (default 0)")
     train.add_argument("--out", type=Path, help="run directory (default runs/<env>-<algo>-s<seed>)")
     train.add_argument("--config", type=Path, help="YAML file of TrainConfig settings")
-    train.add_argument("--resume", type=Path, metavar="DIR",
-                       help="continue the run in DIR from its last checkpoint")
-    train.add_argument("--eval-episodes", type=_non_negative_int,
-                       help="evaluation episodes per agent at the start and the end")
+    train.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="continue the run in DIR from its last checkpoint",
+    )
+    train.add_argument(
+        "--eval-episodes",
+        type=_non_negative_int,
+        help="evaluation episodes per agent at the start and the end",
+    )
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -84,7 +94,9 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
         try:
             loaded = yaml.safe_load(args.config.read_text()) or {}
         except yaml.YAMLError as err:
-            raise ConfigError(f"--config: {args.config} is not valid YAML: {err}") from None
+            where = getattr(err, "problem_mark", None)
+            at = f" (line {where.line + 1}, column {where.column + 1})" if where else ""
+            raise ConfigError(f"--config: {args.config} is not valid YAML{at}") from None
         if not isinstance(loaded, dict):
             raise ConfigError(f"--config: {args.config} must hold a mapping of settings")
         data = merge(data, loaded)
@@ -115,14 +127,24 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.serial:
         from learner.trainer import SerialTrainer, format_summary
 
-        trainer = SerialTrainer(cfg, out, resume=args.resume is not None, device=args.device,
-                                progress=not args.no_progress)
+        trainer = SerialTrainer(
+            cfg,
+            out,
+            resume=args.resume is not None,
+            device=args.device,
+            progress=not args.no_progress,
+        )
         summary = trainer.train()
     else:
-        from learner.launch import launch, format_summary
+        from learner.launch import format_summary, launch
 
-        summary = launch(cfg, out, resume=args.resume is not None, device=args.device,
-                         progress=not args.no_progress)
+        summary = launch(
+            cfg,
+            out,
+            resume=args.resume is not None,
+            device=args.device,
+            progress=not args.no_progress,
+        )
     print(format_summary(summary))
     print(f"run directory: {out}")
     return 0

@@ -31,7 +31,9 @@ class PPOConfig:
     gamma: float = 0.99  # discount
     gae_lambda: float = 0.95  # GAE lambda; 1.0 is the paper's Eq. 6 (Monte-Carlo return - V)
     ratio_mode: str = "ratio"  # "ratio": exp(logp - logp_old); "difference": p - p_old (Sec. 4.3)
-    clip_eps: float | None = None  # clip range; None: 0.2 (ratio) or 0.05 (difference, the authors')
+    clip_eps: float | None = (
+        None  # clip range; None: 0.2 (ratio) or 0.05 (difference, the authors')
+    )
     epochs: int = 5  # passes over the round's data per update
     minibatch_size: int = 512  # transitions per gradient step
     vf_coef: float = 0.5  # value loss weight

@@ -51,14 +51,24 @@ def evaluate(
         return results
     try:
         for agent in learned_agents or agents:
-            runner = SceneRunner(env, mapping, scene_id=0, seed=seed + EVAL_SEED_OFFSET,
-                                 worker_id="eval", deterministic=True)
+            runner = SceneRunner(
+                env,
+                mapping,
+                scene_id=0,
+                seed=seed + EVAL_SEED_OFFSET,
+                worker_id="eval",
+                deterministic=True,
+            )
             if weights is not None:
                 runner.set_weights(weights, version=-1)
             wins, total_return = 0, 0.0
             outcomes: Counter = Counter()
             for _ in range(episodes):
-                others = {a: envs.scripted(env_name, a) for a in agents if a != agent} if scripted_ok else {}
+                others = (
+                    {a: envs.scripted(env_name, a) for a in agents if a != agent}
+                    if scripted_ok
+                    else {}
+                )
                 if weights is None:
                     others[agent] = envs.scripted(env_name, agent)
                 ep = runner.run_episode(scripted=others)

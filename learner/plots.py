@@ -16,15 +16,21 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: str | Path) -> Path:
     path = Path(path)
     fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
     steps = [r["charts/env_steps"] for r in rows]
-    pids = sorted({k.split("/")[0] for r in rows for k in r if k.endswith("/charts/episodic_return")})
+    pids = sorted(
+        {k.split("/")[0] for r in rows for k in r if k.endswith("/charts/episodic_return")}
+    )
     for pid in pids:
         ret = [r.get(f"{pid}/charts/episodic_return") for r in rows]
         suc = [r.get(f"{pid}/charts/success_rate") for r in rows]
         ax_r.plot(steps, ret, label=pid)
         ax_s.plot(steps, [100 * s if s is not None else None for s in suc], label=pid)
     ax_r.set(xlabel="env steps", ylabel="mean episode return", title="return per policy")
-    ax_s.set(xlabel="env steps", ylabel="success rate (%)", title="success rate per policy",
-             ylim=(-2, 102))
+    ax_s.set(
+        xlabel="env steps",
+        ylabel="success rate (%)",
+        title="success rate per policy",
+        ylim=(-2, 102),
+    )
     for ax in (ax_r, ax_s):
         ax.grid(alpha=0.3)
         if pids:

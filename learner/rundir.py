@@ -34,7 +34,9 @@ class RunDir:
 
     # -- config ---------------------------------------------------------------
     def write_config(self, config: dict[str, Any]) -> None:
-        atomic_write_bytes(self.path / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode())
+        atomic_write_bytes(
+            self.path / "config.yaml", yaml.safe_dump(config, sort_keys=False).encode()
+        )
 
     def read_config(self) -> dict[str, Any]:
         return yaml.safe_load((self.path / "config.yaml").read_text())

@@ -107,7 +107,9 @@ def select(
     it trains on this round, and count the choice."""
     labelled, thresholds = label_round(episodes, kinds, cfg.aux_top_fraction)
     chosen: dict[str, list[Selected]] = {pid: [] for pid in kinds}
-    counts = {pid: SelectionCounts(threshold=thresholds.get(k, math.inf)) for pid, k in kinds.items()}
+    counts = {
+        pid: SelectionCounts(threshold=thresholds.get(k, math.inf)) for pid, k in kinds.items()
+    }
     for ep, agent, label in labelled:
         pid = ep.trajectories[agent].policy_id
         n = counts[pid]
@@ -124,9 +126,7 @@ def select(
 
     effective = [(ep, agent, label) for ep, agent, label in labelled if label != PLAIN]
     # complete first, then auxiliary; higher returns first; stable otherwise
-    effective.sort(
-        key=lambda e: (e[2] != COMPLETE, -e[0].trajectories[e[1]].episode_return)
-    )
+    effective.sort(key=lambda e: (e[2] != COMPLETE, -e[0].trajectories[e[1]].episode_return))
     for pid, kind in kinds.items():
         n = counts[pid]
         cap = math.floor(cfg.share_ratio * n.own_steps)

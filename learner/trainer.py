@@ -53,15 +53,26 @@ def scene_seed(cfg: TrainConfig) -> int:
 
 
 class SerialTrainer:
-    def __init__(self, cfg: TrainConfig, out: str | Path, resume: bool = False,
-                 device: str = "cpu", progress: bool = True):
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        out: str | Path,
+        resume: bool = False,
+        device: str = "cpu",
+        progress: bool = True,
+    ):
         self.cfg = cfg
         self.run = RunDir(out)
         self.problem = build_problem(cfg)
         self.algo = make_algorithm(cfg, self.problem.specs, self.problem.mapping, device)
         self.runners = [
-            SceneRunner(envs.make(cfg.env, **cfg.env_config), self.problem.mapping, i,
-                        scene_seed(cfg), worker_id=f"scene-{i}")
+            SceneRunner(
+                envs.make(cfg.env, **cfg.env_config),
+                self.problem.mapping,
+                i,
+                scene_seed(cfg),
+                worker_id=f"scene-{i}",
+            )
             for i in range(cfg.scenes)
         ]
         self.env_steps = 0
@@ -79,8 +90,12 @@ class SerialTrainer:
     def state(self) -> dict[str, Any]:
         return {
             "algo": self.algo.state_dict(),
-            "counters": {"env_steps": self.env_steps, "episodes": self.episodes,
-                         "rounds": self.rounds, "wall": self.wall},
+            "counters": {
+                "env_steps": self.env_steps,
+                "episodes": self.episodes,
+                "rounds": self.rounds,
+                "wall": self.wall,
+            },
             "episode_index": [r.episode_index for r in self.runners],
             "untrained": self.untrained,
         }
@@ -140,8 +155,14 @@ class SerialTrainer:
     def evaluate(self, weights=None) -> dict[str, Any]:
         if self.cfg.eval_episodes == 0:
             return {}
-        return evaluate(self.cfg.env, self.cfg.env_config, self.problem.mapping, weights,
-                        self.cfg.eval_episodes, self.cfg.seed)
+        return evaluate(
+            self.cfg.env,
+            self.cfg.env_config,
+            self.problem.mapping,
+            weights,
+            self.cfg.eval_episodes,
+            self.cfg.seed,
+        )
 
     def train(self) -> dict[str, Any]:
         """Run to the budget, checkpoint, evaluate; returns the summary."""
@@ -200,18 +221,28 @@ def progress_text(row: dict[str, Any]) -> str:
 def _bar(total: int, initial: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, unit="step", disable=not enabled,
-                dynamic_ncols=True, smoothing=0.1)
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="step",
+        disable=not enabled,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
 
 
 def format_summary(summary: dict[str, Any]) -> str:
     """The end-of-run table: success rate per agent, untrained vs trained vs scripted."""
-    lines = [f"env steps {summary['env_steps']:,}  updates {summary['updates']}  "
-             f"wall {summary['wall_seconds']:.0f}s  eval episodes {summary['eval_episodes']}"]
+    lines = [
+        f"env steps {summary['env_steps']:,}  updates {summary['updates']}  "
+        f"wall {summary['wall_seconds']:.0f}s  eval episodes {summary['eval_episodes']}"
+    ]
     trained = summary.get("trained") or {}
     if not trained:
         return lines[0]
-    lines.append(f"{'agent (vs scripted others)':<30}{'untrained':>10}{'trained':>10}{'scripted':>10}")
+    lines.append(
+        f"{'agent (vs scripted others)':<30}{'untrained':>10}{'trained':>10}{'scripted':>10}"
+    )
     for agent, res in trained.items():
         cells = []
         for key in ("untrained", "trained", "scripted"):

@@ -75,8 +75,10 @@ class SceneRunner:
         for agent in self.agents:
             if agent not in scripted:
                 groups.setdefault(self.policy_of[agent], []).append(agent)
-        rec = {a: {"obs": [], "act": [], "logp": [], "rew": [], "term": [], "trunc": [], "succ": []}
-               for a in self.agents}
+        rec = {
+            a: {"obs": [], "act": [], "logp": [], "rew": [], "term": [], "trunc": [], "succ": []}
+            for a in self.agents
+        }
         last_obs: dict[str, np.ndarray] = {}
         outcome: dict[str, str] = {}
         while self.env.agents:
@@ -126,6 +128,8 @@ class SceneRunner:
                 terminated=np.asarray(r["term"], bool),
                 truncated=np.asarray(r["trunc"], bool),
                 success=np.asarray(r["succ"], bool),
-                last_obs=np.asarray(last_obs.get(agent, r["obs"][-1] if r["obs"] else 0), np.float32),
+                last_obs=np.asarray(
+                    last_obs.get(agent, r["obs"][-1] if r["obs"] else 0), np.float32
+                ),
             )
         return Episode(self.scene_id, self.worker_id, trajectories, outcome)

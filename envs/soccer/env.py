@@ -152,7 +152,13 @@ class SoccerEnv(ParallelEnv):
         )
         teams = np.array([TEAMS.index(agent_team(a)) for a in AGENTS])
         self._sensor = RaySensor(
-            m, self._body_ids, self._qpos_yaw, teams, tables, self.config.ray_length
+            m,
+            self._body_ids,
+            self._qpos_yaw,
+            teams,
+            tables,
+            ball_geom=m.geom(BALL_GEOM).id,
+            ray_length=self.config.ray_length,
         )
 
         self._n_actions = tuple(N_ACTIONS[agent_kind(a)] for a in AGENTS)
@@ -166,6 +172,7 @@ class SoccerEnv(ParallelEnv):
         self._rng = np.random.default_rng()
         self._steps = 0
         self._renderer: mujoco.Renderer | None = None
+        self._scene_option: mujoco.MjvOption | None = None
 
     # ------------------------------------------------------------------ spaces
     @property
@@ -260,7 +267,9 @@ class SoccerEnv(ParallelEnv):
             self._renderer = mujoco.Renderer(
                 self.model, height=self.config.render_height, width=self.config.render_width
             )
-        self._renderer.update_scene(self.data, camera=CAMERA)
+            self._scene_option = mujoco.MjvOption()
+            self._scene_option.geomgroup[:4] = 1  # group 3: floor, lines, noses
+        self._renderer.update_scene(self.data, camera=CAMERA, scene_option=self._scene_option)
         return self._renderer.render()
 
     def close(self) -> None:

@@ -10,7 +10,11 @@ ML-Agents). As offsets from the heading (positive = to the left) they are
 ``{-90, -45, 0, +45, +90, +20, -20}`` degrees.
 
 The low rays run at the height of the ball's centre and see everything; the high rays
-pass over the ball and see walls, goals and players.
+pass over the ball and see walls, goals and players. Every geom but the ball is an
+upright box spanning both heights, so a high ray hits what its low ray hits unless that
+was the ball: ``RaySensor`` casts the 7 low rays with one ``mj_multiRay`` call per
+player and recasts (``mj_ray``, from the high point) only the rays that hit the ball.
+``tests/envs/test_soccer_rays.py`` checks this against casting all 14 rays.
 
 Observation layout (112 float32): ray ``r = height * 7 + angle_index`` owns
 ``obs[8 r : 8 r + 8]`` = one-hot of the tag it hit (``TAGS``), a no-hit flag and the hit
@@ -43,7 +47,7 @@ N_HEIGHTS = len(RAY_HEIGHTS)
 N_RAYS = N_ANGLES * N_HEIGHTS
 OBS_SIZE = N_RAYS * RAY_WIDTH
 
-# Geom groups the rays see (soccer.xml: 0 walls, 1 goals, 2 ball and players).
+# Geom groups the rays see (soccer.xml: 0 walls and goals, 1 players, 2 ball).
 RAY_GEOMGROUP = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8)
 
 
@@ -54,11 +58,11 @@ def ray_slice(height: int, angle_index: int) -> slice:
 
 
 class RaySensor:
-    """Casts every player's rays with ``mj_multiRay`` and encodes the 112-float observations.
+    """Casts every player's rays and encodes the 112-float observations.
 
     ``tag_tables[team]`` maps ``geom id + 1`` to a tag index (``NO_HIT`` for geom -1,
-    i.e. nothing hit, and for geoms that are no tag); a table per team makes "own goal"
-    the observer's own goal. All buffers are allocated once.
+    i.e. nothing hit); a table per team makes "own goal" the observer's own goal. All
+    buffers are allocated once; ``observe`` allocates only the array it returns.
     """
 
     def __init__(
@@ -68,16 +72,18 @@ class RaySensor:
         yaw_qpos: np.ndarray,
         teams: np.ndarray,
         tag_tables: np.ndarray,
+        ball_geom: int,
         ray_length: float,
     ) -> None:
         n = len(body_ids)
         self._model = model
+        self._n = n
         self._body_ids = np.asarray(body_ids, dtype=np.intp)
         self._yaw_qpos = np.asarray(yaw_qpos, dtype=np.intp)
+        self._ball_geom = int(ball_geom)
         self._length = float(ray_length)
-        # One-hot rows (tag + no-hit flag) per team and geom: (2, ngeom + 1, 7).
-        eye = np.eye(NO_HIT + 1, dtype=np.float32)
-        self._onehot = eye[tag_tables]
+        # One-hot rows (6 tags + no-hit flag) per team and geom id + 1: (teams, ngeom + 1, 7).
+        self._onehot = np.eye(NO_HIT + 1, dtype=np.float32)[tag_tables]
         self._teams = np.asarray(teams, dtype=np.intp)[:, None, None]
         self._pnt = np.zeros((n, N_HEIGHTS, 3))
         self._pnt[:, :, 2] = RAY_HEIGHTS
@@ -87,17 +93,17 @@ class RaySensor:
         self._angles = np.zeros((n, N_ANGLES))
         self._geomid = np.full((n, N_HEIGHTS, N_ANGLES), -1, dtype=np.int32)
         self._dist = np.zeros((n, N_HEIGHTS, N_ANGLES))
-        # Argument tuples of every mj_multiRay call, built once (views into the buffers).
+        self._one_geom = np.zeros(1, dtype=np.int32)
+        # Argument tuples of the low-ray mj_multiRay calls (views into the buffers).
         self._calls = [
             (
-                self._pnt[i, h],
+                self._pnt[i, 0],
                 self._vec[i].reshape(-1),
                 int(self._body_ids[i]),
-                self._geomid[i, h],
-                self._dist[i, h],
+                self._geomid[i, 0],
+                self._dist[i, 0],
             )
             for i in range(n)
-            for h in range(N_HEIGHTS)
         ]
 
     def observe(self, data: mujoco.MjData) -> np.ndarray:
@@ -112,20 +118,29 @@ class RaySensor:
         np.sin(self._angles, out=self._sin)
         self._pnt[:, :, :2] = data.xpos[self._body_ids, None, :2]
         group = RAY_GEOMGROUP
-        ray = mujoco.mj_multiRay
+        multi_ray = mujoco.mj_multiRay
         for pnt, vec, body, geomid, dist in self._calls:
-            ray(m, data, pnt, vec, group, True, body, geomid, dist, None, N_ANGLES, length)
-        # A geom past the cutoff may still be reported: count it as no hit.
+            multi_ray(m, data, pnt, vec, group, True, body, geomid, dist, None, N_ANGLES, length)
         geomid = self._geomid
         dist = self._dist
+        geomid[:, 1] = geomid[:, 0]
+        dist[:, 1] = dist[:, 0]
+        for k in np.flatnonzero(geomid[:, 0] == self._ball_geom):
+            i, a = divmod(int(k), N_ANGLES)
+            dist[i, 1, a] = mujoco.mj_ray(
+                m, data, self._pnt[i, 1], self._vec[i, a], group, 1, int(self._body_ids[i]),
+                self._one_geom,
+            )
+            geomid[i, 1, a] = self._one_geom[0]
+        # A geom past the cutoff may still be reported: count it as no hit.
         far = dist > length
         if far.any():
             geomid[far] = -1
-        out = np.empty((len(self._body_ids), N_HEIGHTS, N_ANGLES, RAY_WIDTH), dtype=np.float32)
+        out = np.empty((self._n, N_HEIGHTS, N_ANGLES, RAY_WIDTH), dtype=np.float32)
         out[..., :DISTANCE] = self._onehot[self._teams, geomid + 1]
         np.divide(dist, length, out=out[..., DISTANCE])
         out[..., DISTANCE][geomid < 0] = 1.0
-        return out.reshape(len(self._body_ids), OBS_SIZE)
+        return out.reshape(self._n, OBS_SIZE)
 
 
 def tag_tables(

@@ -141,12 +141,12 @@
     <motor name="blue_striker_forward" site="blue_striker" gear="20 0 0 0 0 0"
            ctrlrange="-1 1"/>
     <motor name="blue_striker_left" site="blue_striker" gear="0 20 0 0 0 0" ctrlrange="-1 1"/>
-    <motor name="blue_striker_turn" site="blue_striker" gear="0 0 0 0 0 3" ctrlrange="-1 1"/>
+    <motor name="blue_striker_turn" site="blue_striker" gear="0 0 0 0 0 2" ctrlrange="-1 1"/>
     <motor name="red_goalie_forward" site="red_goalie" gear="20 0 0 0 0 0" ctrlrange="-1 1"/>
     <motor name="red_goalie_left" site="red_goalie" gear="0 20 0 0 0 0" ctrlrange="-1 1"/>
     <motor name="red_striker_forward" site="red_striker" gear="20 0 0 0 0 0"
            ctrlrange="-1 1"/>
     <motor name="red_striker_left" site="red_striker" gear="0 20 0 0 0 0" ctrlrange="-1 1"/>
-    <motor name="red_striker_turn" site="red_striker" gear="0 0 0 0 0 3" ctrlrange="-1 1"/>
+    <motor name="red_striker_turn" site="red_striker" gear="0 0 0 0 0 2" ctrlrange="-1 1"/>
   </actuator>
 </mujoco>

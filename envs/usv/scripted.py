@@ -24,18 +24,34 @@ def _rudder_towards(obs: np.ndarray, dx: float, dy: float, gain: float) -> float
     return min(max(gain * error, -1.0), 1.0)
 
 
-class ScriptedDefender:
-    """Intercepts the attacker: pure pursuit of the point where the attacker will be.
+def _patrol_direction(px: float, py: float, radius: float) -> tuple[float, float]:
+    """Direction that follows the circle of ``radius`` around the target counter-clockwise,
+    from the position (px, py) relative to the target: the tangent plus a radial correction."""
+    r = max(math.hypot(px, py), 1e-6)
+    inward = min(max((r - radius) / radius, -1.0), 1.0) * 2.0
+    return -py / r - inward * px / r, px / r - inward * py / r
 
-    The aim point is the attacker's position plus its velocity times a lead time
-    ``lead * distance / speed`` (the time to cover the distance at ``speed``), capped at
-    ``max_lead_time``. While the attacker is out of sight it heads for the target.
+
+class ScriptedDefender:
+    """Intercepts the attacker: pure pursuit of a lead point, where the attacker will be.
+
+    The lead time t solves |r + v t| = ``speed`` * t (r, v: the attacker's relative position
+    and its velocity), the time at which a boat at ``speed`` m/s could meet it on a straight
+    course; it is scaled by ``lead`` and capped at ``max_lead_time`` (no solution: the cap).
+    While the attacker is out of sight it patrols a circle of ``patrol_radius`` metres around
+    the target (counter-clockwise).
     """
 
     def __init__(
-        self, lead: float = 1.0, speed: float = 5.0, max_lead_time: float = 4.0, gain: float = 2.0
+        self,
+        lead: float = 1.0,
+        speed: float = 5.0,
+        max_lead_time: float = 4.0,
+        patrol_radius: float = 6.0,
+        gain: float = 2.0,
     ) -> None:
-        self.lead, self.speed, self.max_lead_time, self.gain = lead, speed, max_lead_time, gain
+        self.lead, self.speed, self.max_lead_time = lead, speed, max_lead_time
+        self.patrol_radius, self.gain = patrol_radius, gain
 
     def reset(self, seed: int | None = None) -> None:
         """Deterministic: nothing to reset."""
@@ -45,32 +61,45 @@ class ScriptedDefender:
         if o[7] > 0.5:
             rx, ry = o[8] * POS_SCALE, o[9] * POS_SCALE
             evx, evy = (o[4] + o[10]) * VEL_SCALE, (o[5] + o[11]) * VEL_SCALE
-            t = min(self.lead * math.hypot(rx, ry) / self.speed, self.max_lead_time)
+            t = min(self.lead * _intercept_time(rx, ry, evx, evy, self.speed), self.max_lead_time)
             dx, dy = rx + evx * t, ry + evy * t
         else:
-            dx, dy = -o[0], -o[1]
+            dx, dy = _patrol_direction(o[0] * POS_SCALE, o[1] * POS_SCALE, self.patrol_radius)
         return np.array((1.0, _rudder_towards(o, dx, dy, self.gain)), dtype=np.float32)
+
+
+def _intercept_time(rx: float, ry: float, vx: float, vy: float, speed: float) -> float:
+    """Smallest t > 0 with |r + v t| = speed * t, or inf if there is none."""
+    a = vx * vx + vy * vy - speed * speed
+    b = 2.0 * (rx * vx + ry * vy)
+    c = rx * rx + ry * ry
+    if abs(a) < 1e-9:
+        return -c / b if b < 0.0 else math.inf
+    disc = b * b - 4.0 * a * c
+    if disc < 0.0:
+        return math.inf
+    roots = ((-b - math.sqrt(disc)) / (2.0 * a), (-b + math.sqrt(disc)) / (2.0 * a))
+    positive = [t for t in roots if t > 0.0]
+    return min(positive) if positive else math.inf
 
 
 class ScriptedAttacker:
     """Heads for the target and evades the defender.
 
-    When the straight course to the target passes within ``clearance`` metres of a visible
-    defender, it steers along the tangent of that clearance circle on the side nearer the
-    target course; within ``flee_distance`` it turns straight away from the defender. Near
-    the arena's edge it turns inwards.
+    When a visible defender is nearer than ``dodge_distance`` metres and the straight course
+    to the target passes within ``clearance`` metres of it, the attacker steers along the
+    tangent of that clearance circle, on the side nearer the target course. Near the arena's
+    edge it turns inwards.
     """
 
     def __init__(
         self,
-        clearance: float = 9.0,
-        dodge_distance: float = 15.0,
-        flee_distance: float = 0.0,
+        clearance: float = 12.0,
+        dodge_distance: float = 25.0,
         wall_margin: float = 6.0,
         gain: float = 2.0,
     ) -> None:
         self.clearance, self.dodge_distance = clearance, dodge_distance
-        self.flee_distance = flee_distance
         self.wall_margin, self.gain = wall_margin, gain
 
     def reset(self, seed: int | None = None) -> None:
@@ -86,9 +115,7 @@ class ScriptedAttacker:
             d = math.hypot(rx, ry)
             enemy_bearing = math.atan2(ry, rx)
             off = (target_bearing - enemy_bearing + math.pi) % _TWO_PI - math.pi
-            if d < self.flee_distance:
-                bearing = enemy_bearing + math.pi
-            elif d < min(self.dodge_distance, math.hypot(tx, ty) + self.clearance):
+            if d < min(self.dodge_distance, math.hypot(tx, ty) + self.clearance):
                 half_width = math.asin(min(1.0, self.clearance / d))
                 if abs(off) < half_width:  # the course to the target passes the defender
                     bearing = enemy_bearing + math.copysign(half_width, off)

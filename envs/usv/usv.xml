@@ -1,10 +1,13 @@
 <!--
   USV duel: two boats on a 100 m x 100 m patch of water, a guard target at its centre.
 
-  Each boat is a planar body (slide x, slide y, hinge yaw) whose inertia is that of a uniform
-  4.0 m x 1.6 m x 0.5 m box of 800 kg (the hull below the waterline). MuJoCo's inertia-based
-  fluid model turns that equivalent box into drag (density and viscosity of water), so no
-  buoyancy is needed. Contacts are disabled: the env detects capture and collision by distance.
+  Each boat is a planar body (slide x, slide y, hinge yaw) of 800 kg with a 4 m hull. MuJoCo's
+  inertia-based fluid model (density and viscosity of water) gives the drag of the body's
+  equivalent inertia box, here 8.0 m x 1.6 m x 0.5 m (length, beam, draft): the box model has
+  no keel and no hull lift, and a box twice the hull's length stands in for them, giving the
+  yaw and sway resistance of a real hull (turning circle radius ~7 m instead of ~1.5 m).
+  Frontal area 1.6 x 0.5 m sets the forward drag. The planar root needs no buoyancy.
+  Contacts are disabled: the env detects capture and collision by distance.
 
   The thrust acts at the stern site. Its two actuators are the surge (along the hull) and sway
   (across the hull) components of the rudder-turned thrust, in newtons; the env sets them from
@@ -43,8 +46,8 @@
       <joint name="attacker_x" type="slide" axis="1 0 0"/>
       <joint name="attacker_y" type="slide" axis="0 1 0"/>
       <joint name="attacker_yaw" type="hinge" axis="0 0 1"/>
-      <!-- uniform box 4.0 x 1.6 x 0.5 m, 800 kg: I = m/12 (b_j^2 + b_k^2) -->
-      <inertial pos="0 0 0" mass="800" diaginertia="187.333333 1083.333333 1237.333333"/>
+      <!-- equivalent box 8.0 x 1.6 x 0.5 m, 800 kg: I_i = m/12 (b_j^2 + b_k^2) -->
+      <inertial pos="0 0 0" mass="800" diaginertia="187.333333 4283.333333 4437.333333"/>
       <geom name="attacker_hull" type="box" size="2 0.8 0.25" rgba="0.9 0.12 0.1 1"/>
       <geom name="attacker_bow" type="box" pos="1.3 0 0.3" size="0.45 0.45 0.08" rgba="1 1 1 1"/>
       <site name="attacker_centre" pos="0 0 0"/>
@@ -55,7 +58,7 @@
       <joint name="defender_x" type="slide" axis="1 0 0"/>
       <joint name="defender_y" type="slide" axis="0 1 0"/>
       <joint name="defender_yaw" type="hinge" axis="0 0 1"/>
-      <inertial pos="0 0 0" mass="800" diaginertia="187.333333 1083.333333 1237.333333"/>
+      <inertial pos="0 0 0" mass="800" diaginertia="187.333333 4283.333333 4437.333333"/>
       <geom name="defender_hull" type="box" size="2 0.8 0.25" rgba="1 0.8 0.05 1"/>
       <geom name="defender_bow" type="box" pos="1.3 0 0.3" size="0.45 0.45 0.08" rgba="0.1 0.1 0.1 1"/>
       <site name="defender_centre" pos="0 0 0"/>
