@@ -28,6 +28,8 @@ same observation a learned agent gets, with ``policy.reset(seed)``.
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from typing import Any
 
 ENV_NAMES = ("usv", "soccer")
@@ -50,6 +52,8 @@ def _entry(name: str) -> tuple[Any, str, str]:
 def _factory(name: str):
     """The callable behind a ``"<module>:<callable>"`` env name."""
     module_name, _, attr = name.partition(":")
+    if os.getcwd() not in sys.path:  # console scripts do not put the working dir on the path
+        sys.path.append(os.getcwd())
     try:
         return getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as err:

@@ -76,6 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
         type=_non_negative_int,
         help="evaluation episodes per agent at the start and the end",
     )
+    train.add_argument(
+        "--address",
+        help="Ray cluster address (auto: the running cluster); default: an embedded local Ray",
+    )
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser

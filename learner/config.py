@@ -112,6 +112,36 @@ class MADDPGConfig:
 
 
 @dataclass
+class RuntimeConfig:
+    """The distributed runtime: the learner service and the scene workers."""
+
+    host: str = "127.0.0.1"  # the learner's gRPC bind address; 0.0.0.0 to serve other nodes
+    port: int = 0  # 0: any free port
+    tls_cert: str = ""  # PEM certificate and key: serve TLS instead of plain TCP
+    tls_key: str = ""
+    max_episode_bytes: int = 32 * 1024 * 1024  # a bigger episode is refused (RESOURCE_EXHAUSTED)
+    buffer_rounds: float = 3.0  # the buffer holds this many rounds at most; pushes wait beyond
+    learner_gpus: float = 0.0  # GPUs of the learner actor (its torch device becomes cuda)
+    scene_cpus: float = 1.0  # CPUs reserved per scene worker actor
+    worker_max_restarts: int = 10  # Ray restarts of a crashed scene worker before giving up
+    ingest_only: bool = False  # benchmark mode: accept and count episodes, never train
+    status_interval: float = 0.5  # seconds between the driver's status polls
+
+    def check(self) -> None:
+        _non_negative("runtime.port", self.port)
+        if self.port > 65535:
+            raise ConfigError(f"runtime.port: must be <= 65535, got {self.port}")
+        if bool(self.tls_cert) != bool(self.tls_key):
+            raise ConfigError("runtime.tls_cert: TLS needs both tls_cert and tls_key")
+        _positive("runtime.max_episode_bytes", self.max_episode_bytes)
+        _positive("runtime.buffer_rounds", self.buffer_rounds)
+        _non_negative("runtime.learner_gpus", self.learner_gpus)
+        _non_negative("runtime.scene_cpus", self.scene_cpus)
+        _non_negative("runtime.worker_max_restarts", self.worker_max_restarts)
+        _positive("runtime.status_interval", self.status_interval)
+
+
+@dataclass
 class TrainConfig:
     env: str = "usv"  # "usv", "soccer" or "gym:<id>"
     env_config: dict = field(default_factory=dict)  # keyword overrides of the env's config
@@ -128,6 +158,7 @@ class TrainConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     selector: SelectorConfig = field(default_factory=SelectorConfig)
     maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
 
     def check(self) -> None:
         _one_of("algo", self.algo, ALGOS)
@@ -145,6 +176,7 @@ class TrainConfig:
         self.ppo.check()
         self.selector.check()
         self.maddpg.check()
+        self.runtime.check()
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> TrainConfig:

@@ -93,6 +93,10 @@ class RunDir:
     def write_json(self, name: str, data: dict[str, Any]) -> None:
         atomic_write_bytes(self.path / name, json.dumps(data, indent=2).encode())
 
+    def read_json(self, name: str) -> dict[str, Any] | None:
+        path = self.path / name
+        return json.loads(path.read_text()) if path.exists() else None
+
     def close(self) -> None:
         if self._tb is not None:
             self._tb.close()

@@ -84,7 +84,7 @@ def label_round(
     and the auxiliary threshold per kind."""
     returns: dict[str, list[float]] = {}
     for ep in episodes:
-        for agent, traj in ep.trajectories.items():
+        for traj in ep.trajectories.values():
             returns.setdefault(kinds[traj.policy_id], []).append(traj.episode_return)
     thresholds = {kind: aux_threshold(r, top_fraction) for kind, r in returns.items()}
     labelled = []

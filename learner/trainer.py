@@ -243,7 +243,7 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines.append(
         f"{'agent (vs scripted others)':<30}{'untrained':>10}{'trained':>10}{'scripted':>10}"
     )
-    for agent, res in trained.items():
+    for agent in trained:
         cells = []
         for key in ("untrained", "trained", "scripted"):
             r = (summary.get(key) or {}).get(agent)

@@ -67,7 +67,7 @@ class SceneRunner:
         scripted = scripted or {}
         env_seed, rng = episode_seeds(self.seed, self.scene_id, self.episode_index)
         self.episode_index += 1
-        for agent, policy in scripted.items():
+        for policy in scripted.values():
             if hasattr(policy, "reset"):
                 policy.reset(seed=env_seed)
         obs, _ = self.env.reset(seed=env_seed)

@@ -121,7 +121,9 @@ class SoccerEnv(ParallelEnv):
 
     def __init__(self, render_mode: str | None = None, **config: Any) -> None:
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"soccer: render_mode must be None or 'rgb_array', got {render_mode!r}")
+            raise ValueError(
+                f"soccer: render_mode must be None or 'rgb_array', got {render_mode!r}"
+            )
         self.config = SoccerConfig.from_kwargs(**config)
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
@@ -164,10 +166,11 @@ class SoccerEnv(ParallelEnv):
         self._n_actions = tuple(N_ACTIONS[agent_kind(a)] for a in AGENTS)
         self._ctrl_table = self._build_ctrl_table()
         self._observation_spaces = {
-            a: gymnasium.spaces.Box(0.0, 1.0, shape=(OBS_SIZE,), dtype=np.float32)
-            for a in AGENTS
+            a: gymnasium.spaces.Box(0.0, 1.0, shape=(OBS_SIZE,), dtype=np.float32) for a in AGENTS
         }
-        self._action_spaces = {a: gymnasium.spaces.Discrete(n) for a, n in zip(AGENTS, self._n_actions)}
+        self._action_spaces = {
+            a: gymnasium.spaces.Discrete(n) for a, n in zip(AGENTS, self._n_actions, strict=True)
+        }
         self._build_reward_tables()
         self._rng = np.random.default_rng()
         self._steps = 0
@@ -218,8 +221,7 @@ class SoccerEnv(ParallelEnv):
         mujoco.mj_forward(m, d)
         self._steps = 0
         self.agents = list(AGENTS)
-        obs = self._sensor.observe(d)
-        return {a: obs[i] for i, a in enumerate(AGENTS)}, {a: {} for a in AGENTS}
+        return self.observations(), {a: {} for a in AGENTS}
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """Apply one action per agent, advance ``frame_skip`` physics steps, observe."""
@@ -257,12 +259,44 @@ class SoccerEnv(ParallelEnv):
             infos,
         )
 
+    def place(
+        self,
+        name: str,
+        x: float,
+        y: float,
+        yaw: float | None = None,
+        velocity: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        """Put a player (or ``"ball"``) at ``(x, y)``, facing ``yaw`` (radians).
+
+        For hand-made scenes and tests; call ``reset`` first, then ``observations()``.
+        """
+        d = self.data
+        if name == BALL_BODY:
+            qx, qy, qyaw = (self.model.jnt_qposadr[self.model.joint(j).id] for j in BALL_JOINTS)
+        else:
+            _check_agent(name)
+            i = AGENTS.index(name)
+            qx, qy, qyaw = self._qpos_x[i], self._qpos_y[i], self._qpos_yaw[i]
+        dof = self.model.jnt_dofadr[self.model.joint(f"{name}_x").id]
+        d.qpos[qx], d.qpos[qy] = x, y
+        if yaw is not None:
+            d.qpos[qyaw] = yaw
+        d.qvel[dof : dof + 3] = (velocity[0], velocity[1], 0.0)
+        mujoco.mj_forward(self.model, d)
+
+    def observations(self) -> dict[str, np.ndarray]:
+        """The observations of the current state (what ``step`` would return)."""
+        obs = self._sensor.observe(self.data)
+        return {a: obs[i] for i, a in enumerate(AGENTS)}
+
     def render(self) -> np.ndarray | None:
         """A top-down frame, uint8 ``(render_height, render_width, 3)``."""
         if self.render_mode != "rgb_array":
             warnings.warn("soccer: render() needs render_mode='rgb_array'", stacklevel=2)
             return None
         if self._renderer is None:
+            # Takes effect only if mujoco was not imported yet (envs.soccer sets it too).
             os.environ.setdefault("MUJOCO_GL", "egl")
             self._renderer = mujoco.Renderer(
                 self.model, height=self.config.render_height, width=self.config.render_width
@@ -292,7 +326,7 @@ class SoccerEnv(ParallelEnv):
             missing = [a for a in AGENTS if a not in actions]
             raise ValueError(f"soccer: no action for agent(s) {', '.join(missing)}")
         out = []
-        for agent, n in zip(AGENTS, self._n_actions):
+        for agent, n in zip(AGENTS, self._n_actions, strict=True):
             a = actions[agent]
             if type(a) is int:
                 v = a
@@ -301,7 +335,9 @@ class SoccerEnv(ParallelEnv):
             else:
                 v = _as_int(agent, a)
             if not 0 <= v < n:
-                raise ValueError(f"soccer: action of {agent} must be in [0, {n}), got {v}")
+                raise ValueError(
+                    f"soccer: action of {agent} out of range: must be in [0, {n}), got {v}"
+                )
             out.append(v)
         return tuple(out)
 
@@ -328,7 +364,7 @@ class SoccerEnv(ParallelEnv):
             for agent in AGENTS:
                 kind, team = agent_kind(agent), agent_team(agent)
                 terms[agent] = {
-                    name: getattr(cfg, f"{kind}_{name}") * term(team, event)
+                    name: getattr(cfg, f"{kind}_{name}") * term(team, event) + 0.0  # no -0.0
                     for name, term in REWARD_TERMS.items()
                 }
                 rewards[agent] = float(sum(terms[agent].values()))
@@ -346,12 +382,10 @@ def _as_int(agent: str, a: Any) -> int:
         raise ValueError(f"soccer: action of {agent} must be an integer, got {a!r}")
     try:
         arr = np.asarray(a)
-    except Exception as exc:  # noqa: BLE001 - any conversion failure is bad input
+    except Exception as exc:  # any conversion failure is bad input
         raise ValueError(f"soccer: action of {agent} must be an integer, got {a!r}") from exc
     if arr.size != 1:
-        raise ValueError(
-            f"soccer: action of {agent} must be one integer, got shape {arr.shape}"
-        )
+        raise ValueError(f"soccer: action of {agent} must be one integer, got shape {arr.shape}")
     if arr.dtype.kind in "iu":
         return int(arr.reshape(()))
     if arr.dtype.kind == "f":

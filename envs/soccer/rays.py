@@ -128,7 +128,13 @@ class RaySensor:
         for k in np.flatnonzero(geomid[:, 0] == self._ball_geom):
             i, a = divmod(int(k), N_ANGLES)
             dist[i, 1, a] = mujoco.mj_ray(
-                m, data, self._pnt[i, 1], self._vec[i, a], group, 1, int(self._body_ids[i]),
+                m,
+                data,
+                self._pnt[i, 1],
+                self._vec[i, a],
+                group,
+                1,
+                int(self._body_ids[i]),
                 self._one_geom,
             )
             geomid[i, 1, a] = self._one_geom[0]

@@ -141,7 +141,7 @@ class ScriptedGoalie(_Scripted):
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self._lateral = 0.0  # own position, to the left of the pitch's long axis (m)
-        self._ball: tuple[float, float] | None = None  # (ahead, left) of the goalie
+        self._ball: tuple[float, float] | None = None  # (ahead of the goalie, lateral)
         self._unseen = 0
         self._out = 0  # steps stepped out of position
 
@@ -155,7 +155,8 @@ class ScriptedGoalie(_Scripted):
         if ball is not None:
             k, frac = ball
             r = frac * length + BALL_RADIUS
-            self._ball = (r * np.cos(RAY_OFFSETS[k]), r * np.sin(RAY_OFFSETS[k]))
+            side = r * np.sin(RAY_OFFSETS[k])
+            self._ball = (r * np.cos(RAY_OFFSETS[k]), self._lateral + side)
             self._unseen = 0
         else:
             self._unseen += 1
@@ -165,10 +166,10 @@ class ScriptedGoalie(_Scripted):
             target = 0.0
             ahead = np.inf
         else:
-            ahead, side = self._ball
-            ball_lateral = self._lateral + side
+            ahead, ball_lateral = self._ball
             target = ball_lateral * self.depth / (self.depth + max(ahead, 0.0))
-            if ahead < self.clear_range and abs(side) < 1.0 and ball is not None:
+            close = ahead < self.clear_range and abs(ball_lateral - self._lateral) < 1.0
+            if close and ball is not None:
                 self._out += 1
                 return G_FORWARD
         if self._out > 0 and ahead > self.clear_range:

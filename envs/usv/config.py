@@ -133,7 +133,9 @@ class USVConfig:
             value = getattr(self.reward_scales, f.name)
             _number(f"reward_scales.{f.name}", value)
             if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"usv: reward_scales.{f.name} must be finite and >= 0, got {value}")
+                raise ValueError(
+                    f"usv: reward_scales.{f.name} must be finite and >= 0, got {value}"
+                )
 
 
 def _reward_scales(value: Any) -> Any:
@@ -170,4 +172,5 @@ def _positive_int(name: str, value: Any) -> None:
 def _positive_float(name: str, value: Any, allow_inf: bool = False) -> None:
     _number(name, value)
     if not value > 0.0 or (math.isinf(value) and not allow_inf) or math.isnan(value):
-        raise ValueError(f"usv: {name} must be a positive finite number, got {value!r}")
+        kind = "a positive number (inf allowed)" if allow_inf else "a positive finite number"
+        raise ValueError(f"usv: {name} must be {kind}, got {value!r}")

@@ -122,6 +122,8 @@ class USVDuelEnv(ParallelEnv):
             raise ValueError(f"usv: render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.config = USVConfig.from_kwargs(**config)
         self.render_mode = render_mode
+        decision_period = self.config.timestep * self.config.frame_skip
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / decision_period))}
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
 
@@ -191,13 +193,10 @@ class USVDuelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise ValueError("usv: step() called with no live agents; call reset() first")
-        if len(actions) != 2:
-            for agent in actions:
-                self._known_action_key(agent)
+        if len(actions) != 2 or ATTACKER not in actions or DEFENDER not in actions:
+            _check_keys(actions)
         a0, a1 = _checked_action(actions, ATTACKER)
         b0, b1 = _checked_action(actions, DEFENDER)
-        if len(actions) != 2:
-            raise ValueError(f"usv: actions must have exactly the keys {list(AGENTS)}")
         # All input is valid: now touch the state.
         lo, rmax, ctrl = self._min_throttle, self._max_rudder, self._ctrl
         thrust = self._thrust[0] * min(max(a0, lo), 1.0)
@@ -234,10 +233,6 @@ class USVDuelEnv(ParallelEnv):
         if agent not in AGENTS:
             raise ValueError(f"usv: unknown agent {agent!r}; agents are {list(AGENTS)}")
         return agent
-
-    def _known_action_key(self, agent: Any) -> None:
-        if agent not in AGENTS:
-            raise ValueError(f"usv: action for unknown agent {agent!r}; agents are {list(AGENTS)}")
 
     def _observe(self) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
         """Both observations and the quantities the rules need."""
@@ -337,12 +332,19 @@ def _spawn(area: tuple, side: float, mirror: float, a: float, b: float) -> tuple
     return (q, p) if mirror < 0.5 else (p, q)
 
 
+def _check_keys(actions: dict[str, Any]) -> None:
+    """``ValueError`` for an action of an unknown agent, then for a missing one."""
+    for agent in actions:
+        if agent not in AGENTS:
+            raise ValueError(f"usv: action for unknown agent {agent!r}; agents are {list(AGENTS)}")
+    for agent in AGENTS:
+        if agent not in actions:
+            raise ValueError(f"usv: no action for agent {agent!r}")
+
+
 def _checked_action(actions: dict[str, Any], agent: str) -> tuple[float, float]:
     """The agent's action as two finite floats, or ``ValueError`` naming agent and problem."""
-    try:
-        a = actions[agent]
-    except KeyError:
-        raise ValueError(f"usv: no action for agent {agent!r}") from None
+    a = actions[agent]
     if type(a) is np.ndarray and a.shape == (2,) and a.dtype.kind == "f":
         a0, a1 = a.tolist()
     else:

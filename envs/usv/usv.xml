@@ -25,6 +25,14 @@
     <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5"/>
   </visual>
 
+  <asset>
+    <!-- water with a faint grid (20 m squares) -->
+    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
+             rgb1="0.08 0.25 0.5" rgb2="0.08 0.25 0.5" mark="edge" markrgb="0.14 0.33 0.6"/>
+    <material name="water" texture="grid" texuniform="true" texrepeat="0.1 0.1"
+              specular="0" shininess="0" reflectance="0"/>
+  </asset>
+
   <default>
     <geom contype="0" conaffinity="0"/>
     <default class="border">
@@ -33,7 +41,7 @@
   </default>
 
   <worldbody>
-    <geom name="water" type="plane" pos="50 50 0" size="50 50 0.1" rgba="0.08 0.25 0.5 1"/>
+    <geom name="water" type="plane" pos="50 50 0" size="50 50 0.1" material="water"/>
     <geom name="border_south" class="border" pos="50 0 0.05" size="50.3 0.3 0.05"/>
     <geom name="border_north" class="border" pos="50 100 0.05" size="50.3 0.3 0.05"/>
     <geom name="border_west" class="border" pos="0 50 0.05" size="0.3 50.3 0.05"/>

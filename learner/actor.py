@@ -1,0 +1,78 @@
+"""The learner service process: a Ray actor hosting the gRPC server, the
+learner core and its training thread. A thin shell: the logic is ``LearnerCore``."""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import ray
+
+from learner.algo import make_algorithm
+from learner.config import TrainConfig
+from learner.core import LearnerCore
+from learner.rundir import RunDir
+from learner.service import serve
+from learner.trainer import build_problem
+
+
+class LearnerActor:
+    def __init__(
+        self, cfg_dict: dict[str, Any], run_dir: str, token: str, resume: bool, device: str = "cpu"
+    ):
+        import torch
+
+        torch.set_num_threads(1 if device == "cpu" else torch.get_num_threads())
+        self.cfg = TrainConfig.from_dict(cfg_dict)
+        problem = build_problem(self.cfg)
+        algo = make_algorithm(self.cfg, problem.specs, problem.mapping, device)
+        run = RunDir(run_dir)
+        state = run.load_checkpoint() if resume else None
+        if not resume:
+            run.write_config(self.cfg.to_dict())
+        from learner.ray_metrics import RayMetrics
+
+        self.core = LearnerCore(self.cfg, algo, problem, run, RayMetrics(), state)
+        rt = self.cfg.runtime
+        self.server, self.port = serve(
+            self.core, token, rt.host, rt.port, rt.max_episode_bytes, rt.tls_cert, rt.tls_key
+        )
+        self._stop = threading.Event()
+        self._thread = threading.Thread(
+            target=self.core.train_forever, args=(self._stop,), daemon=True, name="train"
+        )
+        self._thread.start()
+
+    def address(self) -> str:
+        host = self.cfg.runtime.host
+        if host in ("0.0.0.0", "::", ""):
+            host = ray.util.get_node_ip_address()
+        return f"{host}:{self.port}"
+
+    def node_id(self) -> str:
+        return ray.get_runtime_context().get_node_id()
+
+    def status(self) -> dict[str, Any]:
+        return self.core.status()
+
+    def actor_weights(self):
+        return self.core.algo.version, self.core.algo.actor_weights()
+
+    def set_target_scenes(self, scenes: int) -> None:
+        self.core.target_scenes = scenes
+
+    def forget(self, worker_id: str) -> None:
+        self.core.forget(worker_id)
+
+    def checkpoint(self) -> str:
+        return str(self.core.checkpoint())
+
+    def shutdown(self) -> dict[str, Any]:
+        """Stop training, write a last checkpoint, close the server."""
+        self.core.stop()
+        self._stop.set()
+        self._thread.join(timeout=120)
+        self.core.checkpoint()
+        self.core.run.close()
+        self.server.stop(grace=1.0)
+        return self.core.status()

@@ -1,0 +1,207 @@
+from google.protobuf.internal import containers as _containers
+from google.protobuf import descriptor as _descriptor
+from google.protobuf import message as _message
+from collections.abc import Iterable as _Iterable, Mapping as _Mapping
+from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
+
+DESCRIPTOR: _descriptor.FileDescriptor
+
+class Tensor(_message.Message):
+    __slots__ = ("dtype", "shape", "data")
+    DTYPE_FIELD_NUMBER: _ClassVar[int]
+    SHAPE_FIELD_NUMBER: _ClassVar[int]
+    DATA_FIELD_NUMBER: _ClassVar[int]
+    dtype: str
+    shape: _containers.RepeatedScalarFieldContainer[int]
+    data: bytes
+    def __init__(self, dtype: _Optional[str] = ..., shape: _Optional[_Iterable[int]] = ..., data: _Optional[bytes] = ...) -> None: ...
+
+class AgentTrajectory(_message.Message):
+    __slots__ = ("agent", "policy_id", "version", "obs", "actions", "logp", "rewards", "terminated", "truncated", "success", "last_obs", "outcome")
+    AGENT_FIELD_NUMBER: _ClassVar[int]
+    POLICY_ID_FIELD_NUMBER: _ClassVar[int]
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    OBS_FIELD_NUMBER: _ClassVar[int]
+    ACTIONS_FIELD_NUMBER: _ClassVar[int]
+    LOGP_FIELD_NUMBER: _ClassVar[int]
+    REWARDS_FIELD_NUMBER: _ClassVar[int]
+    TERMINATED_FIELD_NUMBER: _ClassVar[int]
+    TRUNCATED_FIELD_NUMBER: _ClassVar[int]
+    SUCCESS_FIELD_NUMBER: _ClassVar[int]
+    LAST_OBS_FIELD_NUMBER: _ClassVar[int]
+    OUTCOME_FIELD_NUMBER: _ClassVar[int]
+    agent: str
+    policy_id: str
+    version: int
+    obs: Tensor
+    actions: Tensor
+    logp: Tensor
+    rewards: Tensor
+    terminated: Tensor
+    truncated: Tensor
+    success: Tensor
+    last_obs: Tensor
+    outcome: str
+    def __init__(self, agent: _Optional[str] = ..., policy_id: _Optional[str] = ..., version: _Optional[int] = ..., obs: _Optional[_Union[Tensor, _Mapping]] = ..., actions: _Optional[_Union[Tensor, _Mapping]] = ..., logp: _Optional[_Union[Tensor, _Mapping]] = ..., rewards: _Optional[_Union[Tensor, _Mapping]] = ..., terminated: _Optional[_Union[Tensor, _Mapping]] = ..., truncated: _Optional[_Union[Tensor, _Mapping]] = ..., success: _Optional[_Union[Tensor, _Mapping]] = ..., last_obs: _Optional[_Union[Tensor, _Mapping]] = ..., outcome: _Optional[str] = ...) -> None: ...
+
+class Episode(_message.Message):
+    __slots__ = ("scene_id", "worker_id", "incarnation", "episode_index", "trajectories")
+    SCENE_ID_FIELD_NUMBER: _ClassVar[int]
+    WORKER_ID_FIELD_NUMBER: _ClassVar[int]
+    INCARNATION_FIELD_NUMBER: _ClassVar[int]
+    EPISODE_INDEX_FIELD_NUMBER: _ClassVar[int]
+    TRAJECTORIES_FIELD_NUMBER: _ClassVar[int]
+    scene_id: int
+    worker_id: str
+    incarnation: str
+    episode_index: int
+    trajectories: _containers.RepeatedCompositeFieldContainer[AgentTrajectory]
+    def __init__(self, scene_id: _Optional[int] = ..., worker_id: _Optional[str] = ..., incarnation: _Optional[str] = ..., episode_index: _Optional[int] = ..., trajectories: _Optional[_Iterable[_Union[AgentTrajectory, _Mapping]]] = ...) -> None: ...
+
+class PushSummary(_message.Message):
+    __slots__ = ("accepted", "stale")
+    ACCEPTED_FIELD_NUMBER: _ClassVar[int]
+    STALE_FIELD_NUMBER: _ClassVar[int]
+    accepted: int
+    stale: int
+    def __init__(self, accepted: _Optional[int] = ..., stale: _Optional[int] = ...) -> None: ...
+
+class ActorWeights(_message.Message):
+    __slots__ = ("policy_id", "head", "arrays")
+    class ArraysEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: Tensor
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[_Union[Tensor, _Mapping]] = ...) -> None: ...
+    POLICY_ID_FIELD_NUMBER: _ClassVar[int]
+    HEAD_FIELD_NUMBER: _ClassVar[int]
+    ARRAYS_FIELD_NUMBER: _ClassVar[int]
+    policy_id: str
+    head: str
+    arrays: _containers.MessageMap[str, Tensor]
+    def __init__(self, policy_id: _Optional[str] = ..., head: _Optional[str] = ..., arrays: _Optional[_Mapping[str, Tensor]] = ...) -> None: ...
+
+class Weights(_message.Message):
+    __slots__ = ("version", "actors", "done")
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    ACTORS_FIELD_NUMBER: _ClassVar[int]
+    DONE_FIELD_NUMBER: _ClassVar[int]
+    version: int
+    actors: _containers.RepeatedCompositeFieldContainer[ActorWeights]
+    done: bool
+    def __init__(self, version: _Optional[int] = ..., actors: _Optional[_Iterable[_Union[ActorWeights, _Mapping]]] = ..., done: _Optional[bool] = ...) -> None: ...
+
+class WeightsRequest(_message.Message):
+    __slots__ = ("worker_id", "have_version")
+    WORKER_ID_FIELD_NUMBER: _ClassVar[int]
+    HAVE_VERSION_FIELD_NUMBER: _ClassVar[int]
+    worker_id: str
+    have_version: int
+    def __init__(self, worker_id: _Optional[str] = ..., have_version: _Optional[int] = ...) -> None: ...
+
+class StatusRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class WorkerStatus(_message.Message):
+    __slots__ = ("worker_id", "episodes", "next_episode_index", "restarts", "last_seen_seconds_ago")
+    WORKER_ID_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    NEXT_EPISODE_INDEX_FIELD_NUMBER: _ClassVar[int]
+    RESTARTS_FIELD_NUMBER: _ClassVar[int]
+    LAST_SEEN_SECONDS_AGO_FIELD_NUMBER: _ClassVar[int]
+    worker_id: str
+    episodes: int
+    next_episode_index: int
+    restarts: int
+    last_seen_seconds_ago: float
+    def __init__(self, worker_id: _Optional[str] = ..., episodes: _Optional[int] = ..., next_episode_index: _Optional[int] = ..., restarts: _Optional[int] = ..., last_seen_seconds_ago: _Optional[float] = ...) -> None: ...
+
+class Status(_message.Message):
+    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes")
+    class RejectedByReasonEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: int
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[int] = ...) -> None: ...
+    class PolicyReturnEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: float
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[float] = ...) -> None: ...
+    class PolicySuccessEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: float
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[float] = ...) -> None: ...
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    ENV_STEPS_FIELD_NUMBER: _ClassVar[int]
+    TRAINED_ENV_STEPS_FIELD_NUMBER: _ClassVar[int]
+    BUDGET_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_RECEIVED_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_TRAINED_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_STALE_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_REJECTED_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_BUFFERED_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_LOST_FIELD_NUMBER: _ClassVar[int]
+    REJECTED_BY_REASON_FIELD_NUMBER: _ClassVar[int]
+    STEPS_PER_SECOND_FIELD_NUMBER: _ClassVar[int]
+    WORKERS_FIELD_NUMBER: _ClassVar[int]
+    DONE_FIELD_NUMBER: _ClassVar[int]
+    RUN_DIR_FIELD_NUMBER: _ClassVar[int]
+    POLICY_RETURN_FIELD_NUMBER: _ClassVar[int]
+    POLICY_SUCCESS_FIELD_NUMBER: _ClassVar[int]
+    MEAN_POLICY_LAG_FIELD_NUMBER: _ClassVar[int]
+    TARGET_SCENES_FIELD_NUMBER: _ClassVar[int]
+    version: int
+    env_steps: int
+    trained_env_steps: int
+    budget: int
+    episodes_received: int
+    episodes_trained: int
+    episodes_stale: int
+    episodes_rejected: int
+    episodes_buffered: int
+    episodes_lost: int
+    rejected_by_reason: _containers.ScalarMap[str, int]
+    steps_per_second: float
+    workers: _containers.RepeatedCompositeFieldContainer[WorkerStatus]
+    done: bool
+    run_dir: str
+    policy_return: _containers.ScalarMap[str, float]
+    policy_success: _containers.ScalarMap[str, float]
+    mean_policy_lag: float
+    target_scenes: int
+    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ...) -> None: ...
+
+class ScaleRequest(_message.Message):
+    __slots__ = ("scenes",)
+    SCENES_FIELD_NUMBER: _ClassVar[int]
+    scenes: int
+    def __init__(self, scenes: _Optional[int] = ...) -> None: ...
+
+class ScaleReply(_message.Message):
+    __slots__ = ("target_scenes",)
+    TARGET_SCENES_FIELD_NUMBER: _ClassVar[int]
+    target_scenes: int
+    def __init__(self, target_scenes: _Optional[int] = ...) -> None: ...
+
+class CheckpointRequest(_message.Message):
+    __slots__ = ()
+    def __init__(self) -> None: ...
+
+class CheckpointReply(_message.Message):
+    __slots__ = ("path", "version")
+    PATH_FIELD_NUMBER: _ClassVar[int]
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    path: str
+    version: int
+    def __init__(self, path: _Optional[str] = ..., version: _Optional[int] = ...) -> None: ...

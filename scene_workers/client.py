@@ -1,0 +1,233 @@
+"""A scene that talks to the learner over gRPC: any plain Python process can
+host one (``mpo scene --connect``); the Ray scene worker wraps this class.
+
+Three threads: the scene loop (plays episodes with the newest actors it has,
+picking up new weights between episodes), the weights stream (keeps the newest
+published version), and the push stream (sends finished episodes). Episodes
+wait in a small queue; when the learner is slow the queue fills and the scene
+waits (backpressure, no unbounded memory). If the connection drops, both
+streams reconnect with exponential backoff and the last episodes are sent again;
+the learner drops the ones it already has (same incarnation and index), so
+nothing is trained twice.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+import uuid
+from collections import deque
+from typing import Any
+
+import grpc
+
+from learner.client import LearnerClient
+from learner.mapping import PolicyMapping
+from learner.wire import decode_weights, encode_episode
+from scene_workers.runner import SceneRunner
+
+log = logging.getLogger(__name__)
+_END = object()
+RETRYABLE = (
+    grpc.StatusCode.UNAVAILABLE,
+    grpc.StatusCode.DEADLINE_EXCEEDED,
+    grpc.StatusCode.CANCELLED,
+    grpc.StatusCode.UNKNOWN,
+    grpc.StatusCode.INTERNAL,
+)
+
+
+class Backoff:
+    def __init__(self, first: float = 0.1, most: float = 5.0):
+        self.first, self.most, self.delay = first, most, first
+
+    def wait(self, stop: threading.Event) -> None:
+        stop.wait(self.delay)
+        self.delay = min(self.delay * 2, self.most)
+
+    def reset(self) -> None:
+        self.delay = self.first
+
+
+class SceneClient:
+    def __init__(
+        self,
+        env,
+        mapping: PolicyMapping,
+        scene_id: int,
+        seed: int,
+        address: str,
+        token: str,
+        tls_ca: str = "",
+        worker_id: str | None = None,
+        queue_size: int = 4,
+        resend: int = 16,
+        connect_timeout: float = 120.0,
+    ):
+        self.worker_id = worker_id or f"scene-{scene_id}"
+        self.runner = SceneRunner(env, mapping, scene_id, seed, worker_id=self.worker_id)
+        self.client = LearnerClient(address, token, tls_ca)
+        self.incarnation = uuid.uuid4().hex
+        self.stop_event = threading.Event()
+        self.done = threading.Event()
+        self.finish = threading.Event()  # stop after the current episode, pushing it
+        self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
+        self._inflight: deque = deque(maxlen=resend)
+        self._pending = None  # newest pb.Weights not yet applied
+        self._lock = threading.Lock()
+        self._have_weights = threading.Event()
+        self.connect_timeout = connect_timeout
+        # episodes: played to the end; pushed: handed to a push stream (re-sends included);
+        # accepted / stale: what the learner's replies counted
+        self.stats: dict[str, Any] = {
+            "episodes": 0,
+            "env_steps": 0,
+            "pushed": 0,
+            "accepted": 0,
+            "stale": 0,
+            "reconnects": 0,
+            "refused": 0,
+            "weights_versions": 0,
+        }
+
+    # -- threads --------------------------------------------------------------
+    def _weights_loop(self) -> None:
+        backoff, have = Backoff(), -1
+        while not self.stop_event.is_set():
+            try:
+                stream = self.client.weights(self.worker_id, have)
+                for msg in stream:
+                    backoff.reset()
+                    with self._lock:
+                        self._pending = msg
+                    have = msg.version
+                    self.stats["weights_versions"] += 1
+                    self._have_weights.set()
+                    if msg.done:
+                        self.done.set()
+                        return
+                    if self.stop_event.is_set():
+                        stream.cancel()
+                        return
+            except grpc.RpcError as err:
+                if self.stop_event.is_set():
+                    return
+                if err.code() == grpc.StatusCode.UNAUTHENTICATED:
+                    log.error("%s: the learner refused our token", self.worker_id)
+                    self.stop_event.set()
+                    return
+                self.stats["reconnects"] += 1
+            backoff.wait(self.stop_event)
+
+    def _messages(self):
+        for msg in list(self._inflight):
+            yield msg
+        while True:
+            msg = self._queue.get()
+            if msg is _END:
+                return
+            self._inflight.append(msg)
+            self.stats["pushed"] += 1
+            yield msg
+
+    def _push_loop(self) -> None:
+        backoff = Backoff()
+        while True:
+            try:
+                summary = self.client.push(self._messages())
+                self.stats["accepted"] += summary.accepted
+                self.stats["stale"] += summary.stale
+                return  # the queue ended: all sent
+            except grpc.RpcError as err:
+                code = err.code()
+                if code in RETRYABLE and not self.stop_event.is_set():
+                    self.stats["reconnects"] += 1
+                    backoff.wait(self.stop_event)
+                    continue
+                if self.stop_event.is_set() and code in RETRYABLE:
+                    return
+                # refused (INVALID_ARGUMENT, RESOURCE_EXHAUSTED, UNAUTHENTICATED): the
+                # episode that caused it is lost; go on with the next ones
+                self.stats["refused"] += 1
+                log.warning(
+                    "%s: learner refused an episode: %s %s", self.worker_id, code, err.details()
+                )
+                self._inflight.clear()
+                if code == grpc.StatusCode.UNAUTHENTICATED:
+                    self.stop_event.set()
+                    return
+                backoff.wait(self.stop_event)
+
+    # -- the scene loop -------------------------------------------------------
+    def _start_index(self) -> int:
+        """Continue the episode numbering the learner has seen from this worker."""
+        deadline = time.monotonic() + self.connect_timeout
+        backoff = Backoff()
+        while not self.stop_event.is_set():
+            try:
+                status = self.client.status(timeout=5.0)
+                for w in status.workers:
+                    if w.worker_id == self.worker_id:
+                        return int(w.next_episode_index)
+                return 0
+            except grpc.RpcError as err:
+                if err.code() == grpc.StatusCode.UNAUTHENTICATED or time.monotonic() > deadline:
+                    raise
+                backoff.wait(self.stop_event)
+        return 0
+
+    def _apply_weights(self) -> None:
+        with self._lock:
+            msg, self._pending = self._pending, None
+        if msg is not None and msg.version != self.runner.version:
+            version, weights, _ = decode_weights(msg)
+            self.runner.set_weights(weights, version)
+
+    def run(self) -> dict[str, Any]:
+        """Play and push episodes until the learner says the run is done, or ``stop()``."""
+        self.runner.episode_index = self._start_index()
+        threads = [
+            threading.Thread(target=self._weights_loop, daemon=True, name="weights"),
+            threading.Thread(target=self._push_loop, daemon=True, name="push"),
+        ]
+        for t in threads:
+            t.start()
+        while not self._have_weights.wait(0.2):
+            if self.stop_event.is_set():
+                break
+        try:
+            while not (self.done.is_set() or self.stop_event.is_set() or self.finish.is_set()):
+                self._apply_weights()
+                index = self.runner.episode_index
+                ep = self.runner.run_episode()
+                self.stats["episodes"] += 1
+                self.stats["env_steps"] += ep.num_steps
+                msg = encode_episode(ep, self.incarnation, index)
+                while not self.stop_event.is_set():
+                    try:
+                        self._queue.put(msg, timeout=0.2)
+                        break
+                    except queue.Full:
+                        continue
+        finally:
+            while threads[1].is_alive():
+                try:
+                    self._queue.put(_END, timeout=0.2)
+                    break
+                except queue.Full:
+                    continue
+            threads[1].join(timeout=10)
+            self.stop_event.set()
+            threads[0].join(timeout=2)
+            self.client.close()
+        return dict(self.stats)
+
+    def stop(self) -> None:
+        """Finish the current episode, push it and everything queued, then return."""
+        self.finish.set()
+
+    def abort(self) -> None:
+        """Stop at once; the episode in progress is abandoned."""
+        self.stop_event.set()
