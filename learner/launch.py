@@ -30,6 +30,7 @@ UNTRAINED = "eval_untrained.json"  # the start-of-run evaluation, kept for --res
 
 def run_token(run_dir: Path) -> str:
     """The run's gRPC token: made once, kept in the run directory with mode 0600."""
+    run_dir.mkdir(parents=True, exist_ok=True)
     path = run_dir / TOKEN_FILE
     if path.exists():
         return path.read_text().strip()

@@ -25,6 +25,7 @@ from envs.soccer.rays import (
     TAGS,
     TEAMMATE,
     WALL,
+    ray_slice,
 )
 
 LENGTH = 20.0
@@ -51,7 +52,7 @@ def scene(**placements) -> SoccerEnv:
 
 def ray(env: SoccerEnv, agent: str, height: int, angle_index: int) -> tuple[str, float]:
     """(tag name or "none", distance in metres) of one ray of ``agent``."""
-    r = env.observations()[agent].reshape(2, N_ANGLES, RAY_WIDTH)[height, angle_index]
+    r = env.observations()[agent][ray_slice(height, angle_index)]
     hot = np.flatnonzero(r[:DISTANCE])
     assert len(hot) == 1 and r[hot[0]] == 1.0  # exactly one of the 6 tags or the no-hit flag
     tag = "none" if hot[0] == NO_HIT else TAGS[hot[0]]

@@ -43,10 +43,7 @@ def frame(tmp_path) -> np.ndarray:
     env = USVDuelEnv(render_mode="rgb_array", render_width=SIZE, render_height=SIZE)
     env.reset(seed=0)
     place(env, (22.0, 70.0, -0.6), (70.0, 30.0, 2.6))
-    try:
-        image = env.render()
-    except Exception as err:  # no offscreen GL on this machine (MUJOCO_GL=egl)
-        pytest.skip(f"offscreen rendering unavailable: {err}")
+    image = env.render()  # offscreen GL (MUJOCO_GL=egl) is installed by deploy/setup.sh
     env.close()
     assert env._renderer is None
     path = tmp_path / "usv.png"

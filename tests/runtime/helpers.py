@@ -1,0 +1,42 @@
+"""A learner core for the toy walk scene, and episodes to push at it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import envs
+from learner.algo import make_algorithm
+from learner.config import TrainConfig
+from learner.core import LearnerCore
+from learner.rundir import RunDir
+from learner.trainer import build_problem
+from scene_workers.runner import SceneRunner
+
+TOY = "tests.learner.toy_env:WalkEnv"
+
+
+def toy_cfg(**over) -> TrainConfig:
+    data = {
+        "env": TOY, "scenes": 2, "steps": 2_000, "steps_per_round": 200, "eval_episodes": 0,
+        "checkpoint_every": 1,
+        "ppo": {"hidden": 16, "minibatch_size": 64, "epochs": 2},
+    }
+    data.update(over)
+    return TrainConfig.from_dict(data)
+
+
+def toy_core(tmp_path, **over) -> LearnerCore:
+    cfg = toy_cfg(**over)
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    return LearnerCore(cfg, algo, problem, RunDir(tmp_path / "run", tensorboard=False))
+
+
+def toy_episodes(core: LearnerCore, n: int, scene_id: int = 0, seed: int = 0):
+    runner = SceneRunner(envs.make(TOY), core.problem.mapping, scene_id, seed,
+                         worker_id=f"scene-{scene_id}")
+    runner.set_weights(core.algo.actor_weights(), core.algo.version)
+    return [runner.run_episode() for _ in range(n)]
+
+
+__all__ = ["np", "toy_cfg", "toy_core", "toy_episodes", "TOY"]

@@ -1,0 +1,114 @@
+"""The learner's gRPC service on 127.0.0.1, in this process (no Ray)."""
+
+import grpc
+import numpy as np
+import pytest
+
+from learner.client import LearnerClient
+from learner.service import serve
+from learner.wire import decode_weights, encode_episode, to_tensor
+from tests.runtime.helpers import toy_core, toy_episodes
+
+TOKEN = "test-token"
+
+
+@pytest.fixture
+def service(tmp_path):
+    core = toy_core(tmp_path, runtime={"max_episode_bytes": 200_000})
+    server, port = serve(core, TOKEN, "127.0.0.1", 0, max_episode_bytes=200_000)
+    client = LearnerClient(f"127.0.0.1:{port}", TOKEN)
+    yield core, client, port
+    client.close()
+    core.stop()
+    server.stop(grace=0)
+
+
+def _buffer(core):
+    return [id(ep) for ep in core._buffer], core._buffer_steps
+
+
+def test_push_counts_and_weights_stream(service):
+    core, client, _ = service
+    episodes = toy_episodes(core, 5)
+    reply = client.push(encode_episode(ep, "inc-a", i) for i, ep in enumerate(episodes))
+    assert (reply.accepted, reply.stale) == (5, 0)
+    s = core.status()
+    assert s["episodes_received"] == 5 and s["episodes_buffered"] == 5
+    assert s["env_steps"] == sum(ep.num_steps for ep in episodes)
+    assert s["workers"]["scene-0"]["next_episode_index"] == 5
+
+    stream = client.weights("scene-0", -1)
+    first = next(stream)
+    assert first.version == 0 and not first.done
+    more = toy_episodes(core, 60, seed=1)
+    client.push(encode_episode(ep, "inc-a", 5 + i) for i, ep in enumerate(more))
+    row = core.train_once(timeout=5)
+    assert row is not None and row["updates"] == 1
+    second = next(stream)
+    assert second.version == 1
+    version, weights, _ = decode_weights(second)
+    np.testing.assert_array_equal(weights["walker"].arrays["w0"],
+                                  core.algo.actor_weights()["walker"].arrays["w0"])
+    stream.cancel()
+    # a re-sent episode (same incarnation and index) is not trained twice
+    client.push([encode_episode(more[-1], "inc-a", 64)])
+    assert core.status()["episodes_duplicate"] == 1
+
+
+def test_wrong_token_is_refused(service):
+    core, _, port = service
+    intruder = LearnerClient(f"127.0.0.1:{port}", "not-the-token")
+    before = _buffer(core)
+    with pytest.raises(grpc.RpcError) as err:
+        intruder.push([encode_episode(toy_episodes(core, 1)[0], "x", 0)])
+    assert err.value.code() == grpc.StatusCode.UNAUTHENTICATED
+    with pytest.raises(grpc.RpcError) as err:
+        intruder.status()
+    assert err.value.code() == grpc.StatusCode.UNAUTHENTICATED
+    assert core.status()["rejected_by_reason"]["unauthenticated"] == 2
+    assert _buffer(core) == before
+    intruder.close()
+
+
+def test_malformed_episode_is_refused_and_changes_nothing(service):
+    core, client, _ = service
+    good, bad = toy_episodes(core, 2)
+    client.push([encode_episode(good, "inc", 0)])
+    before = _buffer(core)
+    msg = encode_episode(bad, "inc", 1)
+    T = len(bad.trajectories["walker_0"])
+    to_tensor(np.full((T, 3), np.inf, np.float32), msg.trajectories[0].obs)
+    with pytest.raises(grpc.RpcError) as err:
+        client.push([msg])
+    assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert "not_finite" in err.value.details()
+    assert _buffer(core) == before
+    s = core.status()
+    assert s["rejected_by_reason"] == {"not_finite": 1}
+    assert s["workers"]["scene-0"]["next_episode_index"] == 1  # the refused one left no trace
+
+
+def test_oversized_episode_is_refused(service):
+    core, client, _ = service
+    ep = toy_episodes(core, 1)[0]
+    msg = encode_episode(ep, "inc", 0)
+    msg.trajectories[0].outcome = "x" * 300_000  # over the 200 kB limit
+    with pytest.raises(grpc.RpcError) as err:
+        client.push([msg])
+    assert err.value.code() == grpc.StatusCode.RESOURCE_EXHAUSTED
+    assert core.status()["rejected_by_reason"] == {"too_large": 1}
+    assert core.status()["episodes_buffered"] == 0
+
+
+def test_stale_episodes_are_not_trained(tmp_path):
+    core = toy_core(tmp_path, max_policy_lag=0)
+    old = toy_episodes(core, 80)  # acted with version 0
+    for i, ep in enumerate(old[:60]):
+        core.ingest(ep, "inc", i)
+    core.train_once(timeout=5)  # version 1
+    results = [core.ingest(ep, "inc", 60 + i) for i, ep in enumerate(old[60:])]
+    assert results == ["stale"] * 20
+    s = core.status()
+    assert s["episodes_stale"] == 20
+    assert s["episodes_received"] == s["episodes_trained"] + s["episodes_stale"] + s[
+        "episodes_buffered"]
