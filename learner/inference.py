@@ -48,9 +48,12 @@ class NumpyActor:
             (np.ascontiguousarray(a[f"w{i}"], np.float32), np.asarray(a[f"b{i}"], np.float32))
             for i in range(n)
         ]
+        self._hidden = self._layers[:-1]
+        self._out_w, self._out_b = self._layers[-1]
         if self.head == "gaussian":
             self._log_std = np.asarray(a["log_std"], np.float32)
             self._std = np.exp(self._log_std)
+            self._logp_const = -self._log_std - np.float32(_LOG_SQRT_2PI)
         self._box = "low" in a
         if self._box:
             self._low = np.asarray(a["low"], np.float32)
@@ -59,12 +62,12 @@ class NumpyActor:
 
     def forward(self, obs: np.ndarray) -> np.ndarray:
         x = obs
-        last = len(self._layers) - 1
-        for i, (w, b) in enumerate(self._layers):
+        for w, b in self._hidden:
             x = x @ w
             x += b
-            if i < last:
-                np.tanh(x, out=x)
+            np.tanh(x, out=x)
+        x = x @ self._out_w
+        x += self._out_b
         return x
 
     def act(
@@ -76,8 +79,10 @@ class NumpyActor:
             if deterministic:
                 return out, np.zeros_like(out)
             eps = rng.standard_normal(out.shape, dtype=np.float32)
-            logp = -0.5 * eps * eps - self._log_std - _LOG_SQRT_2PI
-            return out + self._std * eps, logp
+            logp = self._logp_const - 0.5 * eps * eps
+            eps *= self._std
+            out += eps
+            return out, logp
         if self.head == "categorical" or not self._box:
             shifted = out - out.max(axis=-1, keepdims=True)
             logsm = shifted - np.log(np.exp(shifted).sum(axis=-1, keepdims=True))

@@ -75,61 +75,65 @@ class SceneRunner:
         for agent in self.agents:
             if agent not in scripted:
                 groups.setdefault(self.policy_of[agent], []).append(agent)
-        rec = {
-            a: {"obs": [], "act": [], "logp": [], "rew": [], "term": [], "trunc": [], "succ": []}
-            for a in self.agents
-        }
+        plan = [(self.actors[pid], members) for pid, members in groups.items()]
+        zero_logp = np.zeros(1, np.float32)
+        deterministic = self.deterministic
+        # per agent: obs, action, logp, reward, terminated, truncated, success
+        rec = {a: ([], [], [], [], [], [], []) for a in self.agents}
         last_obs: dict[str, np.ndarray] = {}
         outcome: dict[str, str] = {}
-        while self.env.agents:
-            live = self.env.agents
+        env = self.env
+        while env.agents:
+            live = env.agents
             actions: dict = {}
             logps: dict = {}
-            for pid, members in groups.items():
-                present = [a for a in members if a in obs]
-                if not present:
+            for actor, members in plan:
+                if len(members) == 1:
+                    agent = members[0]
+                    if agent in obs:
+                        act, logp = actor.act(obs[agent][None], rng, deterministic)
+                        actions[agent], logps[agent] = act[0], logp[0]
                     continue
-                batch = np.stack([obs[a] for a in present]).astype(np.float32, copy=False)
-                act, logp = self.actors[pid].act(batch, rng, self.deterministic)
-                for i, agent in enumerate(present):
-                    actions[agent] = act[i]
-                    logps[agent] = logp[i]
+                present = [a for a in members if a in obs]
+                if present:
+                    act, logp = actor.act(np.stack([obs[a] for a in present]), rng,
+                                          deterministic)
+                    for i, agent in enumerate(present):
+                        actions[agent], logps[agent] = act[i], logp[i]
             for agent, policy in scripted.items():
                 if agent in obs:
                     actions[agent] = policy(obs[agent])
-                    logps[agent] = np.zeros(1, np.float32)
-            next_obs, rewards, terms, truncs, infos = self.env.step(actions)
+                    logps[agent] = zero_logp
+            next_obs, rewards, terms, truncs, infos = env.step(actions)
             for agent in live:
-                r = rec[agent]
-                r["obs"].append(obs[agent])
-                r["act"].append(actions[agent])
-                r["logp"].append(logps[agent])
-                r["rew"].append(rewards[agent])
-                r["term"].append(terms[agent])
-                r["trunc"].append(truncs[agent])
-                info = infos.get(agent, {})
-                r["succ"].append(bool(info.get("success", False)))
+                o, a, lp, r, te, tr, su = rec[agent]
+                o.append(obs[agent])
+                a.append(actions[agent])
+                lp.append(logps[agent])
+                r.append(rewards[agent])
+                te.append(terms[agent])
+                tr.append(truncs[agent])
+                info = infos.get(agent)
+                su.append(bool(info.get("success", False)) if info else False)
                 if terms[agent] or truncs[agent]:
                     last_obs[agent] = next_obs[agent]
-                    outcome[agent] = str(info.get("outcome", ""))
+                    outcome[agent] = str(info.get("outcome", "")) if info else ""
             obs = next_obs
         trajectories = {}
         for agent in self.agents:
-            r = rec[agent]
-            pid = SCRIPTED if agent in scripted else self.policy_of[agent]
+            o, a, lp, r, te, tr, su = rec[agent]
+            T = len(r)
             trajectories[agent] = AgentTrajectory(
                 agent=agent,
-                policy_id=pid,
+                policy_id=SCRIPTED if agent in scripted else self.policy_of[agent],
                 version=self.version,
-                obs=np.asarray(r["obs"], np.float32),
-                actions=np.asarray(r["act"]),
-                logp=np.asarray(r["logp"], np.float32).reshape(len(r["rew"]), -1),
-                rewards=np.asarray(r["rew"], np.float32),
-                terminated=np.asarray(r["term"], bool),
-                truncated=np.asarray(r["trunc"], bool),
-                success=np.asarray(r["succ"], bool),
-                last_obs=np.asarray(
-                    last_obs.get(agent, r["obs"][-1] if r["obs"] else 0), np.float32
-                ),
+                obs=np.asarray(o, np.float32),
+                actions=np.asarray(a),
+                logp=np.asarray(lp, np.float32).reshape(T, -1),
+                rewards=np.asarray(r, np.float32),
+                terminated=np.asarray(te, bool),
+                truncated=np.asarray(tr, bool),
+                success=np.asarray(su, bool),
+                last_obs=np.asarray(last_obs[agent] if agent in last_obs else o[-1], np.float32),
             )
         return Episode(self.scene_id, self.worker_id, trajectories, outcome)
