@@ -153,6 +153,9 @@ class TrainConfig:
     policy_mapping: str = "auto"  # "auto", "kind", "team_kind" or "agent" (learner.mapping)
     population: int = 1  # policies per kind (or kind and team), different initial weights
     max_policy_lag: int = 1  # episodes acted by older weights than this are not trained on
+    # fraction of training episodes in which one agent, drawn at random, is the env's scripted
+    # player (an opponent pool); 0 is pure self-play, as in the paper
+    scripted_opponents: float = 0.0
     eval_episodes: int = 200  # episodes per side against the scripted opponents at the end
     checkpoint_every: int = 10  # rounds between checkpoints (and one at the end)
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -173,6 +176,11 @@ class TrainConfig:
             _positive(name, getattr(self, name))
         for name in ("max_policy_lag", "eval_episodes", "checkpoint_every", "seed"):
             _non_negative(name, getattr(self, name))
+        _in_unit("scripted_opponents", self.scripted_opponents)
+        if self.scripted_opponents > 0 and self.algo == "maddpg":
+            raise ConfigError("scripted_opponents: maddpg's critics need every agent's policy; use 0")
+        if self.scripted_opponents > 0 and ":" in self.env:
+            raise ConfigError(f"scripted_opponents: env {self.env!r} has no scripted players")
         self.ppo.check()
         self.selector.check()
         self.maddpg.check()

@@ -85,11 +85,15 @@ def label_round(
     returns: dict[str, list[float]] = {}
     for ep in episodes:
         for traj in ep.trajectories.values():
+            if traj.policy_id not in kinds:  # a scripted opponent: nobody trains on it
+                continue
             returns.setdefault(kinds[traj.policy_id], []).append(traj.episode_return)
     thresholds = {kind: aux_threshold(r, top_fraction) for kind, r in returns.items()}
     labelled = []
     for ep in episodes:
         for agent, traj in ep.trajectories.items():
+            if traj.policy_id not in kinds:
+                continue
             if traj.succeeded:
                 label = COMPLETE
             elif traj.episode_return >= thresholds[kinds[traj.policy_id]]:

@@ -7,6 +7,7 @@ the whole loop, readable top to bottom, for debugging and fast tests.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +48,16 @@ def build_problem(cfg: TrainConfig) -> Problem:
         env.close()
 
 
+def opponent_pool(cfg: TrainConfig) -> dict[str, Any]:
+    """SceneRunner's keyword arguments for the scripted-opponent pool of ``cfg``."""
+    if cfg.scripted_opponents <= 0:
+        return {}
+    return {
+        "scripted_opponents": cfg.scripted_opponents,
+        "scripted_factory": functools.partial(envs.scripted, cfg.env),
+    }
+
+
 def scene_seed(cfg: TrainConfig) -> int:
     """The seed every scene's episode seeds derive from (with the scene id)."""
     return cfg.seed
@@ -72,6 +83,7 @@ class SerialTrainer:
                 i,
                 scene_seed(cfg),
                 worker_id=f"scene-{i}",
+                **opponent_pool(cfg),
             )
             for i in range(cfg.scenes)
         ]

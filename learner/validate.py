@@ -8,6 +8,7 @@ import numpy as np
 
 from learner.episode import Episode
 from learner.mapping import PolicyMapping, PolicySpec
+from learner.stats import SCRIPTED
 from learner.wire import WireError
 
 MAX_EPISODE_STEPS = 100_000
@@ -23,8 +24,10 @@ def validate_episode(
     mapping: PolicyMapping,
     current_version: int,
     max_steps: int = MAX_EPISODE_STEPS,
+    allow_scripted: bool = False,
 ) -> None:
-    """Raise ``Rejected(reason, message)`` unless ``ep`` fits the run exactly."""
+    """Raise ``Rejected(reason, message)`` unless ``ep`` fits the run exactly. With
+    ``allow_scripted``, an agent may be recorded as played by its scripted player."""
     if ep.scene_id < 0:
         raise Rejected("bad_scene", f"scene_id {ep.scene_id} is negative")
     agents = set(ep.trajectories)
@@ -33,11 +36,19 @@ def validate_episode(
         raise Rejected("unknown_agent", f"unknown agents {sorted(agents - known)}")
     if known - agents:
         raise Rejected("missing_agent", f"episode lacks agents {sorted(known - agents)}")
+    scripted = 0
     for agent, traj in ep.trajectories.items():
+        expected = mapping.policy_for(agent, ep.scene_id)
+        if allow_scripted and traj.policy_id == SCRIPTED:
+            scripted += 1
+            if scripted == len(ep.trajectories):
+                raise Rejected("no_learner", "every agent of the episode is scripted")
+            _check_columns(agent, traj, specs[expected], max_steps)
+            continue
         spec = specs.get(traj.policy_id)
         if spec is None:
             raise Rejected("unknown_policy", f"{agent}: unknown policy {traj.policy_id!r}")
-        if mapping.policy_for(agent, ep.scene_id) != traj.policy_id:
+        if expected != traj.policy_id:
             raise Rejected(
                 "wrong_policy",
                 f"{agent}: policy {traj.policy_id!r} does not play this agent in scene "

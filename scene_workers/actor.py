@@ -11,7 +11,7 @@ import ray
 
 import envs
 from learner.config import TrainConfig
-from learner.trainer import build_problem
+from learner.trainer import build_problem, opponent_pool
 from scene_workers.client import SceneClient
 
 
@@ -22,7 +22,8 @@ class SceneWorkerActor:
         cfg = TrainConfig.from_dict(cfg_dict)
         problem = build_problem(cfg)
         env = envs.make(cfg.env, **cfg.env_config)
-        self.client = SceneClient(env, problem.mapping, scene_id, cfg.seed, address, token, tls_ca)
+        self.client = SceneClient(env, problem.mapping, scene_id, cfg.seed, address, token, tls_ca,
+                                  **opponent_pool(cfg))
         self.result: dict[str, Any] | None = None
         self.error: str | None = None
         self._thread = threading.Thread(target=self._run, daemon=True, name="scene")

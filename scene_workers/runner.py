@@ -21,7 +21,13 @@ from learner.episode import AgentTrajectory, Episode
 from learner.inference import ActorWeights, NumpyActor
 from learner.mapping import PolicyMapping
 
-SCRIPTED = "scripted"  # policy id recorded for agents played by a scripted opponent
+from learner.stats import SCRIPTED  # policy id recorded for agents a scripted player plays
+
+
+def _logp_dim(space) -> int:
+    """Columns of the logp record: one per Box dimension, one for Discrete."""
+    shape = getattr(space, "shape", None)
+    return int(np.prod(shape)) if shape else 1
 
 
 def episode_seeds(seed: int, scene_id: int, episode_index: int) -> tuple[int, np.random.Generator]:
@@ -42,6 +48,8 @@ class SceneRunner:
         seed: int,
         worker_id: str = "serial",
         deterministic: bool = False,
+        scripted_opponents: float = 0.0,
+        scripted_factory: Callable[[str], Callable] | None = None,
     ):
         self.env = env
         self.mapping = mapping
@@ -54,6 +62,20 @@ class SceneRunner:
         self.policy_of = {a: mapping.policy_for(a, scene_id) for a in self.agents}
         self.actors: dict[str, NumpyActor] = {}
         self.version = -1
+        if scripted_opponents > 0 and scripted_factory is None:
+            raise ValueError("scripted_opponents needs a scripted_factory")
+        self.scripted_opponents = scripted_opponents
+        self._scripted_factory = scripted_factory
+        self._scripted_players: dict[str, Callable] = {}
+
+    def _draw_opponent(self, rng: np.random.Generator) -> dict[str, Callable]:
+        """With probability ``scripted_opponents``, one agent (uniform) is scripted."""
+        if self.scripted_opponents <= 0 or rng.random() >= self.scripted_opponents:
+            return {}
+        agent = self.agents[int(rng.integers(len(self.agents)))]
+        if agent not in self._scripted_players:
+            self._scripted_players[agent] = self._scripted_factory(agent)
+        return {agent: self._scripted_players[agent]}
 
     def set_weights(self, weights: dict[str, ActorWeights], version: int) -> None:
         """Use these actors from the next episode on."""
@@ -63,10 +85,12 @@ class SceneRunner:
 
     def run_episode(self, scripted: dict[str, Callable] | None = None) -> Episode:
         """Play one whole episode. Agents in ``scripted`` act through those callables
-        (``policy(obs) -> action``) and are recorded with policy id ``"scripted"``."""
-        scripted = scripted or {}
+        (``policy(obs) -> action``) and are recorded with policy id ``"scripted"``;
+        without ``scripted``, the opponent pool (``scripted_opponents``) may draw one."""
         env_seed, rng = episode_seeds(self.seed, self.scene_id, self.episode_index)
         self.episode_index += 1
+        if scripted is None:
+            scripted = self._draw_opponent(rng)
         for policy in scripted.values():
             if hasattr(policy, "reset"):
                 policy.reset(seed=env_seed)
@@ -76,7 +100,7 @@ class SceneRunner:
             if agent not in scripted:
                 groups.setdefault(self.policy_of[agent], []).append(agent)
         plan = [(self.actors[pid], members) for pid, members in groups.items()]
-        zero_logp = np.zeros(1, np.float32)
+        zero_logp = {a: np.zeros(_logp_dim(self.env.action_space(a)), np.float32) for a in scripted}
         deterministic = self.deterministic
         # per agent: obs, action, logp, reward, terminated, truncated, success
         rec = {a: ([], [], [], [], [], [], []) for a in self.agents}
@@ -103,7 +127,7 @@ class SceneRunner:
             for agent, policy in scripted.items():
                 if agent in obs:
                     actions[agent] = policy(obs[agent])
-                    logps[agent] = zero_logp
+                    logps[agent] = zero_logp[agent]
             next_obs, rewards, terms, truncs, infos = env.step(actions)
             for agent in live:
                 o, a, lp, r, te, tr, su = rec[agent]
