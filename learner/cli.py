@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,16 @@ def _non_negative_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
     return value
 
 
@@ -80,6 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--address",
         help="Ray cluster address (auto: the running cluster); default: an embedded local Ray",
     )
+    train.add_argument("--learner-gpus", type=_non_negative_float, metavar="N",
+                       help="GPUs for the learner actor (its torch device becomes cuda)")
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -113,6 +126,10 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
         "eval_episodes": args.eval_episodes,
     }
     data = merge(data, {k: v for k, v in flags.items() if v is not None})
+    if args.learner_gpus is not None:
+        if args.serial:
+            raise ConfigError("--learner-gpus: the serial mode has no learner actor; use --device")
+        data = merge(data, {"runtime": {"learner_gpus": args.learner_gpus}})
     if "scenes" not in data and not args.serial:
         data["scenes"] = os.cpu_count() or 1
     return TrainConfig.from_dict(data).with_algo_defaults()
@@ -123,7 +140,18 @@ def default_out(cfg: TrainConfig) -> Path:
     return Path("runs") / f"{name}-{cfg.algo}-s{cfg.seed}"
 
 
+def check_device(device: str, serial: bool) -> None:
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", device):
+        raise ConfigError(f"--device: expected cpu, cuda or cuda:N, got {device!r}")
+    if serial and device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ConfigError(f"--device: {device} asked for, but torch sees no CUDA device")
+
+
 def cmd_train(args: argparse.Namespace) -> int:
+    check_device(args.device, args.serial)
     cfg = load_config(args)
     out = args.resume or args.out or default_out(cfg)
     if args.resume is None and (out / "checkpoints" / "latest.pt").exists():

@@ -119,6 +119,7 @@ class RuntimeConfig:
     port: int = 0  # 0: any free port
     tls_cert: str = ""  # PEM certificate and key: serve TLS instead of plain TCP
     tls_key: str = ""
+    tls_ca: str = ""  # PEM the scene workers trust; empty: tls_cert itself (self-signed)
     max_episode_bytes: int = 32 * 1024 * 1024  # a bigger episode is refused (RESOURCE_EXHAUSTED)
     buffer_rounds: float = 3.0  # the buffer holds this many rounds at most; pushes wait beyond
     learner_gpus: float = 0.0  # GPUs of the learner actor (its torch device becomes cuda)

@@ -112,3 +112,55 @@ def test_stale_episodes_are_not_trained(tmp_path):
     assert s["episodes_stale"] == 20
     assert s["episodes_received"] == s["episodes_trained"] + s["episodes_stale"] + s[
         "episodes_buffered"]
+
+
+def _self_signed(tmp_path):
+    import datetime
+    import ipaddress
+
+    from cryptography import x509
+    from cryptography.hazmat.primitives import hashes, serialization
+    from cryptography.hazmat.primitives.asymmetric import ec
+    from cryptography.x509.oid import NameOID
+
+    key = ec.generate_private_key(ec.SECP256R1())
+    name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "localhost")])
+    now = datetime.datetime.now(datetime.UTC)
+    cert = (
+        x509.CertificateBuilder().subject_name(name).issuer_name(name)
+        .public_key(key.public_key()).serial_number(x509.random_serial_number())
+        .not_valid_before(now - datetime.timedelta(minutes=1))
+        .not_valid_after(now + datetime.timedelta(hours=1))
+        .add_extension(x509.SubjectAlternativeName(
+            [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]),
+            critical=False)
+        .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
+        .sign(key, hashes.SHA256())
+    )
+    cert_path, key_path = tmp_path / "cert.pem", tmp_path / "key.pem"
+    cert_path.write_bytes(cert.public_bytes(serialization.Encoding.PEM))
+    key_path.write_bytes(key.private_bytes(serialization.Encoding.PEM,
+                                           serialization.PrivateFormat.PKCS8,
+                                           serialization.NoEncryption()))
+    return str(cert_path), str(key_path)
+
+
+def test_tls(tmp_path):
+    cert, key = _self_signed(tmp_path)
+    core = toy_core(tmp_path)
+    server, port = serve(core, TOKEN, "127.0.0.1", 0, tls_cert=cert, tls_key=key)
+    try:
+        secure = LearnerClient(f"localhost:{port}", TOKEN, tls_ca=cert)
+        episodes = toy_episodes(core, 3)
+        reply = secure.push(encode_episode(ep, "inc", i) for i, ep in enumerate(episodes))
+        assert reply.accepted == 3
+        plain = LearnerClient(f"localhost:{port}", TOKEN)
+        with pytest.raises(grpc.RpcError) as err:
+            plain.status(timeout=3)
+        assert err.value.code() in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED)
+        assert core.status()["episodes_received"] == 3
+        secure.close()
+        plain.close()
+    finally:
+        core.stop()
+        server.stop(grace=0)
