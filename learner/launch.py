@@ -98,10 +98,11 @@ class Job:
         }
         if "scenes" in (ray.cluster_resources() or {}):
             options["resources"] = {"scenes": 0.001}
+        tls_ca = (rt.tls_ca or rt.tls_cert) if rt.tls_cert else ""
         return (
             ray.remote(SceneWorkerActor)
             .options(**options)
-            .remote(scene_id, self.address, self.token, self.cfg.to_dict())
+            .remote(scene_id, self.address, self.token, self.cfg.to_dict(), tls_ca)
         )
 
     def scale(self, scenes: int) -> None:
