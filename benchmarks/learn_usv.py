@@ -44,18 +44,29 @@ def main() -> None:
     parser.add_argument("--scenes", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--scripted-opponents", type=float, default=0.0,
-                        help="fraction of training episodes against a scripted player")
+    parser.add_argument(
+        "--scripted-opponents",
+        type=float,
+        default=0.0,
+        help="fraction of training episodes against a scripted player",
+    )
     parser.add_argument("--algo", default="mpo")
     parser.add_argument("--run", type=Path, default=Path("runs/bench-learn-usv"))
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args()
 
-    cfg = TrainConfig.from_dict({
-        "env": "usv", "algo": args.algo, "scenes": args.scenes, "steps": args.steps,
-        "seed": args.seed, "eval_episodes": 0, "scripted_opponents": args.scripted_opponents,
-        "steps_per_round": 16_384,
-    }).with_algo_defaults()
+    cfg = TrainConfig.from_dict(
+        {
+            "env": "usv",
+            "algo": args.algo,
+            "scenes": args.scenes,
+            "steps": args.steps,
+            "seed": args.seed,
+            "eval_episodes": 0,
+            "scripted_opponents": args.scripted_opponents,
+            "steps_per_round": 16_384,
+        }
+    ).with_algo_defaults()
     start = time.perf_counter()
     trainer = SerialTrainer(cfg, args.run, progress=True)
     trainer.train()
@@ -65,8 +76,10 @@ def main() -> None:
     scripted = evaluate("usv", {}, mapping, None, args.episodes, args.seed)
 
     rows = []
-    print(f"\nUSV duel, {args.algo}, M = {args.scenes}, {trainer.env_steps:,} env steps, "
-          f"{train_seconds / 60:.1f} min training, {args.episodes} eval episodes per side")
+    print(
+        f"\nUSV duel, {args.algo}, M = {args.scenes}, {trainer.env_steps:,} env steps, "
+        f"{train_seconds / 60:.1f} min training, {args.episodes} eval episodes per side"
+    )
     print(f"{'side (vs scripted other)':<26}{'learned':>18}{'scripted':>18}  learned better?")
     for agent in ("attacker", "defender"):
         cells = []
@@ -76,14 +89,31 @@ def main() -> None:
             cells.append(f"{100 * res['success_rate']:6.1f}% [{100 * lo:4.1f},{100 * hi:5.1f}]")
         better = learned[agent]["wilson95"][0] > scripted[agent]["wilson95"][1]
         print(f"{agent:<26}{cells[0]:>18}{cells[1]:>18}  {'yes' if better else 'no'}")
-        rows.append({"agent": agent, "learned": learned[agent], "scripted": scripted[agent],
-                     "learned_better": better})
+        rows.append(
+            {
+                "agent": agent,
+                "learned": learned[agent],
+                "scripted": scripted[agent],
+                "learned_better": better,
+            }
+        )
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({
-        "config": cfg.to_dict(), "env_steps": trainer.env_steps, "train_seconds": train_seconds,
-        "machine": {"python": platform.python_version(), "cpus": __import__("os").cpu_count()},
-        "results": rows, "curve": trainer.run.metrics(),
-    }, indent=1))
+    args.out.write_text(
+        json.dumps(
+            {
+                "config": cfg.to_dict(),
+                "env_steps": trainer.env_steps,
+                "train_seconds": train_seconds,
+                "machine": {
+                    "python": platform.python_version(),
+                    "cpus": __import__("os").cpu_count(),
+                },
+                "results": rows,
+                "curve": trainer.run.metrics(),
+            },
+            indent=1,
+        )
+    )
     print(f"wrote {args.out}")
 
 

@@ -3,6 +3,7 @@ learner core and its training thread. A thin shell: the logic is ``LearnerCore``
 
 from __future__ import annotations
 
+import os
 import threading
 from typing import Any
 
@@ -48,6 +49,9 @@ class LearnerActor:
         if host in ("0.0.0.0", "::", ""):
             host = ray.util.get_node_ip_address()
         return f"{host}:{self.port}"
+
+    def pid(self) -> int:
+        return os.getpid()
 
     def node_id(self) -> str:
         return ray.get_runtime_context().get_node_id()

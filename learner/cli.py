@@ -91,8 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--address",
         help="Ray cluster address (auto: the running cluster); default: an embedded local Ray",
     )
-    train.add_argument("--learner-gpus", type=_non_negative_float, metavar="N",
-                       help="GPUs for the learner actor (its torch device becomes cuda)")
+    train.add_argument(
+        "--learner-gpus",
+        type=_non_negative_float,
+        metavar="N",
+        help="GPUs for the learner actor (its torch device becomes cuda)",
+    )
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser

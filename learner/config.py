@@ -179,7 +179,9 @@ class TrainConfig:
             _non_negative(name, getattr(self, name))
         _in_unit("scripted_opponents", self.scripted_opponents)
         if self.scripted_opponents > 0 and self.algo == "maddpg":
-            raise ConfigError("scripted_opponents: maddpg's critics need every agent's policy; use 0")
+            raise ConfigError(
+                "scripted_opponents: maddpg's critics need every agent's policy; use 0"
+            )
         if self.scripted_opponents > 0 and ":" in self.env:
             raise ConfigError(f"scripted_opponents: env {self.env!r} has no scripted players")
         self.ppo.check()

@@ -107,8 +107,13 @@ class LearnerCore:
         Raises ``Rejected`` (counted) or ``BufferFull`` after ``wait`` seconds."""
         with self._lock:
             try:
-                validate_episode(ep, self.problem.specs, self.problem.mapping, self.algo.version,
-                                 allow_scripted=self.cfg.scripted_opponents > 0)
+                validate_episode(
+                    ep,
+                    self.problem.specs,
+                    self.problem.mapping,
+                    self.algo.version,
+                    allow_scripted=self.cfg.scripted_opponents > 0,
+                )
             except Rejected as err:
                 self._count_reject(err.reason)
                 raise

@@ -22,8 +22,9 @@ class SceneWorkerActor:
         cfg = TrainConfig.from_dict(cfg_dict)
         problem = build_problem(cfg)
         env = envs.make(cfg.env, **cfg.env_config)
-        self.client = SceneClient(env, problem.mapping, scene_id, cfg.seed, address, token, tls_ca,
-                                  **opponent_pool(cfg))
+        self.client = SceneClient(
+            env, problem.mapping, scene_id, cfg.seed, address, token, tls_ca, **opponent_pool(cfg)
+        )
         self.result: dict[str, Any] | None = None
         self.error: str | None = None
         self._thread = threading.Thread(target=self._run, daemon=True, name="scene")

@@ -68,8 +68,9 @@ class SceneClient:
         **runner_kwargs: Any,
     ):
         self.worker_id = worker_id or f"scene-{scene_id}"
-        self.runner = SceneRunner(env, mapping, scene_id, seed, worker_id=self.worker_id,
-                                  **runner_kwargs)
+        self.runner = SceneRunner(
+            env, mapping, scene_id, seed, worker_id=self.worker_id, **runner_kwargs
+        )
         self.client = LearnerClient(address, token, tls_ca)
         self.incarnation = uuid.uuid4().hex
         self.stop_event = threading.Event()

@@ -20,7 +20,6 @@ import numpy as np
 from learner.episode import AgentTrajectory, Episode
 from learner.inference import ActorWeights, NumpyActor
 from learner.mapping import PolicyMapping
-
 from learner.stats import SCRIPTED  # policy id recorded for agents a scripted player plays
 
 
@@ -120,8 +119,7 @@ class SceneRunner:
                     continue
                 present = [a for a in members if a in obs]
                 if present:
-                    act, logp = actor.act(np.stack([obs[a] for a in present]), rng,
-                                          deterministic)
+                    act, logp = actor.act(np.stack([obs[a] for a in present]), rng, deterministic)
                     for i, agent in enumerate(present):
                         actions[agent], logps[agent] = act[i], logp[i]
             for agent, policy in scripted.items():

@@ -24,6 +24,8 @@ ORIGINAL_REWARD_SCALES = {
     "lose": 1000.0,
     "out_of_bounds": 1000.0,
     "collision": 1000.0,
+    "target_progress": 0.0,
+    "closing": 0.0,
 }
 
 
@@ -48,6 +50,13 @@ class RewardScales:
     """-scale to a boat that leaves the arena (instead of ``lose``; original 1000)."""
     collision: float = 10.0
     """-scale to both boats when their hulls collide (original 1000)."""
+    target_progress: float = 0.1
+    """Attacker, per step: +scale * metres it came closer to the target this step. Not in the
+    original (0 there): a potential-based term (it sums to scale * (d_start - d_end), so it
+    does not change which policy is best) that rewards speed toward the goal at once."""
+    closing: float = 0.1
+    """Defender, per step: +scale * metres it came closer to the attacker this step
+    (potential-based, not in the original)."""
 
     @classmethod
     def original(cls) -> RewardScales:

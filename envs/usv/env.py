@@ -145,6 +145,7 @@ class USVDuelEnv(ParallelEnv):
         self._observation_spaces = {a: spaces.Box(_OBS_LOW, _OBS_HIGH) for a in AGENTS}
         self._rng: np.random.Generator | None = None
         self._steps = 0
+        self._distances = (0.0, 0.0)  # d(attacker, target), d(attacker, defender) last step
         self._renderer: mujoco.Renderer | None = None
 
     def _check_layout(self) -> None:
@@ -187,7 +188,8 @@ class USVDuelEnv(ParallelEnv):
         mujoco.mj_forward(self.model, self.data)
         self._steps = 0
         self.agents = list(AGENTS)
-        obs_a, obs_d, _ = self._observe()
+        obs_a, obs_d, (d_target, d_pair, _, _) = self._observe()
+        self._distances = (d_target, d_pair)  # for the progress terms
         return {ATTACKER: obs_a, DEFENDER: obs_d}, {ATTACKER: {}, DEFENDER: {}}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -266,9 +268,12 @@ class USVDuelEnv(ParallelEnv):
     def _transition(self) -> tuple[dict, dict, dict, dict, dict]:
         obs_a, obs_d, (d_target, d_pair, out0, out1) = self._observe()
         s = self._scales
+        before_target, before_pair = self._distances
+        self._distances = (d_target, d_pair)
         terms_a = {
             "target_distance": s.target_distance * rewards.target_distance(d_target),
             "defender_proximity": s.defender_proximity * rewards.defender_proximity(d_pair),
+            "target_progress": s.target_progress * rewards.progress(before_target, d_target),
             "win": 0.0,
             "lose": 0.0,
             "out_of_bounds": 0.0,
@@ -276,6 +281,7 @@ class USVDuelEnv(ParallelEnv):
         }
         terms_d = {
             "attacker_distance": s.attacker_distance * rewards.attacker_distance(d_pair),
+            "closing": s.closing * rewards.progress(before_pair, d_pair),
             "win": 0.0,
             "lose": 0.0,
             "out_of_bounds": 0.0,

@@ -22,8 +22,8 @@ WIN = "win"
 LOSE = "lose"
 
 TERMINAL_TERMS = ("win", "lose", "out_of_bounds", "collision")
-ATTACKER_TERMS = ("target_distance", "defender_proximity", *TERMINAL_TERMS)
-DEFENDER_TERMS = ("attacker_distance", *TERMINAL_TERMS)
+ATTACKER_TERMS = ("target_distance", "defender_proximity", "target_progress", *TERMINAL_TERMS)
+DEFENDER_TERMS = ("attacker_distance", "closing", *TERMINAL_TERMS)
 
 
 def target_distance(d_target: float) -> float:
@@ -39,6 +39,11 @@ def defender_proximity(d_enemy: float) -> float:
 def attacker_distance(d_enemy: float) -> float:
     """Defender shaping: the farther from the attacker, the worse."""
     return -d_enemy
+
+
+def progress(d_before: float, d_now: float) -> float:
+    """Potential-based shaping: the metres a distance shrank this step (negative if it grew)."""
+    return d_before - d_now
 
 
 def terminal_reward(result: str, scales: RewardScales) -> float:

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 import envs
+from learner.algo import make_algorithm
 from learner.config import ConfigError, SelectorConfig, TrainConfig
 from learner.selector import select
 from learner.stats import SCRIPTED, round_stats
 from learner.trainer import build_problem
 from learner.validate import Rejected, validate_episode
-from learner.algo import make_algorithm
 from scene_workers.runner import SceneRunner
 
 
@@ -19,9 +19,14 @@ def _runner(fraction):
     cfg = TrainConfig.from_dict({"env": "usv", "ppo": {"hidden": 16}})
     problem = build_problem(cfg)
     algo = make_algorithm(cfg, problem.specs, problem.mapping)
-    runner = SceneRunner(envs.make("usv", max_steps=60), problem.mapping, 0, 5,
-                         scripted_opponents=fraction,
-                         scripted_factory=functools.partial(envs.scripted, "usv"))
+    runner = SceneRunner(
+        envs.make("usv", max_steps=60),
+        problem.mapping,
+        0,
+        5,
+        scripted_opponents=fraction,
+        scripted_factory=functools.partial(envs.scripted, "usv"),
+    )
     runner.set_weights(algo.actor_weights(), 0)
     return runner, problem
 
@@ -29,16 +34,19 @@ def _runner(fraction):
 def test_pool_fraction_and_records():
     runner, problem = _runner(0.5)
     episodes = [runner.run_episode() for _ in range(40)]
-    scripted = [[a for a, t in ep.trajectories.items() if t.policy_id == SCRIPTED]
-                for ep in episodes]
+    scripted = [
+        [a for a, t in ep.trajectories.items() if t.policy_id == SCRIPTED] for ep in episodes
+    ]
     assert all(len(s) <= 1 for s in scripted)
     n = sum(len(s) == 1 for s in scripted)
     assert 10 <= n <= 30  # binomial(40, 0.5): 10..30 holds with p > 0.999
     assert {s[0] for s in scripted if s} == {"attacker", "defender"}
     # the same seeds draw the same opponents
     again, _ = _runner(0.5)
-    assert [[a for a, t in again.run_episode().trajectories.items() if t.policy_id == SCRIPTED]
-            for _ in range(40)] == scripted
+    assert [
+        [a for a, t in again.run_episode().trajectories.items() if t.policy_id == SCRIPTED]
+        for _ in range(40)
+    ] == scripted
 
     kinds = {pid: spec.kind for pid, spec in problem.specs.items()}
     chosen, counts = select(episodes, kinds, SelectorConfig())
@@ -67,11 +75,14 @@ def test_no_pool_by_default():
         assert all(t.policy_id != SCRIPTED for t in runner.run_episode().trajectories.values())
 
 
-@pytest.mark.parametrize("data, field", [
-    ({"scripted_opponents": 1.5}, "scripted_opponents"),
-    ({"scripted_opponents": 0.5, "algo": "maddpg"}, "scripted_opponents"),
-    ({"scripted_opponents": 0.5, "env": "gym:CartPole-v1"}, "scripted_opponents"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        ({"scripted_opponents": 1.5}, "scripted_opponents"),
+        ({"scripted_opponents": 0.5, "algo": "maddpg"}, "scripted_opponents"),
+        ({"scripted_opponents": 0.5, "env": "gym:CartPole-v1"}, "scripted_opponents"),
+    ],
+)
 def test_pool_config_errors(data, field):
     with pytest.raises(ConfigError) as err:
         TrainConfig.from_dict(data)

@@ -17,7 +17,11 @@ TOY = "tests.learner.toy_env:WalkEnv"
 
 def toy_cfg(**over) -> TrainConfig:
     data = {
-        "env": TOY, "scenes": 2, "steps": 2_000, "steps_per_round": 200, "eval_episodes": 0,
+        "env": TOY,
+        "scenes": 2,
+        "steps": 2_000,
+        "steps_per_round": 200,
+        "eval_episodes": 0,
         "checkpoint_every": 1,
         "ppo": {"hidden": 16, "minibatch_size": 64, "epochs": 2},
     }
@@ -33,8 +37,9 @@ def toy_core(tmp_path, **over) -> LearnerCore:
 
 
 def toy_episodes(core: LearnerCore, n: int, scene_id: int = 0, seed: int = 0):
-    runner = SceneRunner(envs.make(TOY), core.problem.mapping, scene_id, seed,
-                         worker_id=f"scene-{scene_id}")
+    runner = SceneRunner(
+        envs.make(TOY), core.problem.mapping, scene_id, seed, worker_id=f"scene-{scene_id}"
+    )
     runner.set_weights(core.algo.actor_weights(), core.algo.version)
     return [runner.run_episode() for _ in range(n)]
 

@@ -20,8 +20,11 @@ def _check_counts(status, workers):
     pushed = sum(w["pushed"] for w in workers.values())
     assert status["episodes_received"] == pushed
     assert status["episodes_received"] == (
-        status["episodes_trained"] + status["episodes_stale"] + status["episodes_rejected"]
-        + status["episodes_duplicate"] + status["episodes_buffered"]
+        status["episodes_trained"]
+        + status["episodes_stale"]
+        + status["episodes_rejected"]
+        + status["episodes_duplicate"]
+        + status["episodes_buffered"]
     )
 
 
@@ -95,11 +98,20 @@ def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path):
     status = end["status"]
     assert final["done"] and status["trained_env_steps"] >= 40_000
     assert status["episodes_lost"] == 1
-    for name in ("ray_mpo_env_steps", "ray_mpo_episodes", "ray_mpo_weights_version",
-                 "ray_mpo_steps_per_second", "ray_mpo_policy_return", "ray_mpo_policy_lag"):
+    for name in (
+        "ray_mpo_env_steps",
+        "ray_mpo_episodes",
+        "ray_mpo_weights_version",
+        "ray_mpo_steps_per_second",
+        "ray_mpo_policy_return",
+        "ray_mpo_policy_lag",
+    ):
         assert name in text, name
     # the killed incarnation's pushed count died with it: check the learner's own sum
     assert status["episodes_received"] == (
-        status["episodes_trained"] + status["episodes_stale"] + status["episodes_rejected"]
-        + status["episodes_duplicate"] + status["episodes_buffered"]
+        status["episodes_trained"]
+        + status["episodes_stale"]
+        + status["episodes_rejected"]
+        + status["episodes_duplicate"]
+        + status["episodes_buffered"]
     )

@@ -47,8 +47,9 @@ def test_push_counts_and_weights_stream(service):
     second = next(stream)
     assert second.version == 1
     version, weights, _ = decode_weights(second)
-    np.testing.assert_array_equal(weights["walker"].arrays["w0"],
-                                  core.algo.actor_weights()["walker"].arrays["w0"])
+    np.testing.assert_array_equal(
+        weights["walker"].arrays["w0"], core.algo.actor_weights()["walker"].arrays["w0"]
+    )
     stream.cancel()
     # a re-sent episode (same incarnation and index) is not trained twice
     client.push([encode_episode(more[-1], "inc-a", 64)])
@@ -110,8 +111,10 @@ def test_stale_episodes_are_not_trained(tmp_path):
     assert results == ["stale"] * 20
     s = core.status()
     assert s["episodes_stale"] == 20
-    assert s["episodes_received"] == s["episodes_trained"] + s["episodes_stale"] + s[
-        "episodes_buffered"]
+    assert (
+        s["episodes_received"]
+        == s["episodes_trained"] + s["episodes_stale"] + s["episodes_buffered"]
+    )
 
 
 def _self_signed(tmp_path):
@@ -127,21 +130,31 @@ def _self_signed(tmp_path):
     name = x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, "localhost")])
     now = datetime.datetime.now(datetime.UTC)
     cert = (
-        x509.CertificateBuilder().subject_name(name).issuer_name(name)
-        .public_key(key.public_key()).serial_number(x509.random_serial_number())
+        x509.CertificateBuilder()
+        .subject_name(name)
+        .issuer_name(name)
+        .public_key(key.public_key())
+        .serial_number(x509.random_serial_number())
         .not_valid_before(now - datetime.timedelta(minutes=1))
         .not_valid_after(now + datetime.timedelta(hours=1))
-        .add_extension(x509.SubjectAlternativeName(
-            [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]),
-            critical=False)
+        .add_extension(
+            x509.SubjectAlternativeName(
+                [x509.DNSName("localhost"), x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
+            ),
+            critical=False,
+        )
         .add_extension(x509.BasicConstraints(ca=True, path_length=None), critical=True)
         .sign(key, hashes.SHA256())
     )
     cert_path, key_path = tmp_path / "cert.pem", tmp_path / "key.pem"
     cert_path.write_bytes(cert.public_bytes(serialization.Encoding.PEM))
-    key_path.write_bytes(key.private_bytes(serialization.Encoding.PEM,
-                                           serialization.PrivateFormat.PKCS8,
-                                           serialization.NoEncryption()))
+    key_path.write_bytes(
+        key.private_bytes(
+            serialization.Encoding.PEM,
+            serialization.PrivateFormat.PKCS8,
+            serialization.NoEncryption(),
+        )
+    )
     return str(cert_path), str(key_path)
 
 

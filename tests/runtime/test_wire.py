@@ -19,8 +19,16 @@ def test_episode_round_trip(tmp_path):
     for agent in ep.agents:
         a, b = ep.trajectories[agent], back.trajectories[agent]
         assert (a.policy_id, a.version) == (b.policy_id, b.version)
-        for name in ("obs", "actions", "logp", "rewards", "terminated", "truncated", "success",
-                     "last_obs"):
+        for name in (
+            "obs",
+            "actions",
+            "logp",
+            "rewards",
+            "terminated",
+            "truncated",
+            "success",
+            "last_obs",
+        ):
             np.testing.assert_array_equal(a.column(name), b.column(name))
             assert a.column(name).dtype == b.column(name).dtype
     validate_episode(back, core.problem.specs, core.problem.mapping, core.algo.version)
@@ -30,7 +38,8 @@ def test_weights_round_trip(tmp_path):
     core = toy_core(tmp_path)
     weights = core.algo.actor_weights()
     version, back, done = decode_weights(
-        pb.Weights.FromString(encode_weights(3, weights, True).SerializeToString()))
+        pb.Weights.FromString(encode_weights(3, weights, True).SerializeToString())
+    )
     assert version == 3 and done
     for pid, w in weights.items():
         assert back[pid].head == w.head
@@ -46,8 +55,10 @@ def _msg(tmp_path):
 @pytest.mark.parametrize(
     "mutate, reason",
     [
-        (lambda m: setattr(m.trajectories[0].obs, "data", m.trajectories[0].obs.data[:-3]),
-         "bad_size"),
+        (
+            lambda m: setattr(m.trajectories[0].obs, "data", m.trajectories[0].obs.data[:-3]),
+            "bad_size",
+        ),
         (lambda m: setattr(m.trajectories[0].rewards, "dtype", "complex128"), "bad_dtype"),
         (lambda m: m.trajectories[0].obs.shape.__setitem__(0, -1), "bad_shape"),
         (lambda m: m.trajectories.append(m.trajectories[0]), "duplicate_agent"),
@@ -82,16 +93,29 @@ def _never_ends(msg):
         (lambda m: setattr(m.trajectories[0], "version", 99), "future_version"),
         (lambda m: setattr(m.trajectories[0], "version", -4), "bad_version"),
         (lambda m: setattr(m, "scene_id", -1), "bad_scene"),
-        (lambda m: _set(m, 0, "obs", np.full((len(m.trajectories[0].rewards.data) // 4, 3),
-                                             np.nan, np.float32)), "not_finite"),
+        (
+            lambda m: _set(
+                m,
+                0,
+                "obs",
+                np.full((len(m.trajectories[0].rewards.data) // 4, 3), np.nan, np.float32),
+            ),
+            "not_finite",
+        ),
         (lambda m: _set(m, 0, "last_obs", np.zeros(5, np.float32)), "bad_shape"),
         (lambda m: _set(m, 0, "rewards", np.zeros(0, np.float32)), "empty"),
-        (lambda m: _set(m, 0, "actions",
-                        np.full(len(m.trajectories[0].rewards.data) // 4, 7, np.int64)),
-         "bad_action"),
-        (lambda m: _set(m, 0, "actions",
-                        np.zeros(len(m.trajectories[0].rewards.data) // 4, np.float32)),
-         "bad_dtype"),
+        (
+            lambda m: _set(
+                m, 0, "actions", np.full(len(m.trajectories[0].rewards.data) // 4, 7, np.int64)
+            ),
+            "bad_action",
+        ),
+        (
+            lambda m: _set(
+                m, 0, "actions", np.zeros(len(m.trajectories[0].rewards.data) // 4, np.float32)
+            ),
+            "bad_dtype",
+        ),
         (lambda m: _never_ends(m), "bad_episode_end"),
     ],
 )
