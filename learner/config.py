@@ -121,7 +121,9 @@ class RuntimeConfig:
     tls_key: str = ""
     tls_ca: str = ""  # PEM the scene workers trust; empty: tls_cert itself (self-signed)
     max_episode_bytes: int = 32 * 1024 * 1024  # a bigger episode is refused (RESOURCE_EXHAUSTED)
-    buffer_rounds: float = 3.0  # the buffer holds this many rounds at most; pushes wait beyond
+    # the buffer holds this many rounds at most; pushes wait beyond it (backpressure): a
+    # little over one round lets the workers fill the next round while an update runs
+    buffer_rounds: float = 1.25
     learner_gpus: float = 0.0  # GPUs of the learner actor (its torch device becomes cuda)
     scene_cpus: float = 1.0  # CPUs reserved per scene worker actor
     worker_max_restarts: int = 10  # Ray restarts of a crashed scene worker before giving up

@@ -78,7 +78,7 @@ class LearnerCore:
         self.metrics = metrics or NoMetrics()
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)  # buffer or weights changed
-        self._buffer: list[Episode] = []
+        self._buffer: deque[Episode] = deque()
         self._buffer_steps = 0
         self._max_buffer_steps = int(cfg.runtime.buffer_rounds * cfg.steps_per_round)
         self.counts: Counter = Counter()
@@ -179,24 +179,40 @@ class LearnerCore:
         return self._lag(ep) > self.cfg.max_policy_lag
 
     # -- training -------------------------------------------------------------
+    def _drop_stale(self) -> None:
+        """Count out the buffered episodes that the next update may no longer use."""
+        keep = deque()
+        for ep in self._buffer:
+            if self._too_stale(ep):
+                self.counts["stale"] += 1
+                self._buffer_steps -= ep.num_steps
+            else:
+                keep.append(ep)
+        self._buffer = keep
+
     def take_round(self, timeout: float | None = None) -> list[Episode] | None:
-        """Wait until the buffer holds a round; take it (stale episodes counted out)."""
+        """Wait until the buffer holds a round of fresh episodes; take the oldest episodes
+        that make one round (at least ``steps_per_round`` env steps), first in first out."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        need = self.cfg.steps_per_round
         with self._lock:
-            ok = self._changed.wait_for(
-                lambda: self.done or self._buffer_steps >= self.cfg.steps_per_round, timeout
-            )
-            if not ok or self.done:
-                return None
-            episodes, self._buffer, self._buffer_steps = self._buffer, [], 0
-            fresh = []
-            for ep in episodes:
-                if self._too_stale(ep):
-                    self.counts["stale"] += 1
-                else:
-                    self.lags.append(self._lag(ep))
-                    fresh.append(ep)
+            while True:
+                left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
+                ok = self._changed.wait_for(lambda: self.done or self._buffer_steps >= need, left)
+                if not ok or self.done:
+                    return None
+                self._drop_stale()
+                if self._buffer_steps >= need:
+                    break
+            episodes, steps = [], 0
+            while self._buffer and steps < need:
+                ep = self._buffer.popleft()
+                episodes.append(ep)
+                steps += ep.num_steps
+                self.lags.append(self._lag(ep))
+            self._buffer_steps -= steps
             self._changed.notify_all()
-            return fresh
+            return episodes
 
     def train_once(self, timeout: float | None = None) -> dict[str, Any] | None:
         """One round: take, update, publish, log. ``None`` if no round came."""
@@ -229,11 +245,13 @@ class LearnerCore:
                 **stats,
             }
             self.last_row = row
-        if not self.cfg.runtime.ingest_only:
+        if not ingest_only:
             self.run.log(row)
-        self._publish()
-        if self.rounds % self.cfg.checkpoint_every == 0 or self.done:
-            self.checkpoint()
+            self._publish()
+            if self.rounds % self.cfg.checkpoint_every == 0 or self.done:
+                self.checkpoint()
+        elif self.done:
+            self._publish()  # tell the workers the run is over
         self.metrics.update(row, self.status())
         return row
 

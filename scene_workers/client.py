@@ -62,7 +62,7 @@ class SceneClient:
         token: str,
         tls_ca: str = "",
         worker_id: str | None = None,
-        queue_size: int = 4,
+        queue_size: int = 1,
         resend: int = 16,
         connect_timeout: float = 120.0,
         **runner_kwargs: Any,

@@ -87,24 +87,27 @@ class USVDuelEnv(ParallelEnv):
     port (counter-clockwise, yaw increasing). Finite out-of-range values are clipped; a wrong
     shape, NaN or inf raises ``ValueError`` and leaves the env untouched.
 
-    Observation, both agents: ``Box((12,), float32)``, local, in the world frame (x east,
-    y north), positions divided by 50 m (``POS_SCALE``), velocities by 5 m/s (``VEL_SCALE``):
+    Observation, both agents: ``Box((12,), float32)``, local. Vectors are in the boat's own
+    frame (f: forward along the bow, l: to port), which makes "steer to the target" and "turn
+    towards the enemy" nearly linear in the input; the world heading is kept, so the world
+    position is still determined (own - target = -R(heading) [target_f, target_l]).
+    Positions are divided by 50 m (``POS_SCALE``), velocities by 5 m/s (``VEL_SCALE``):
 
     ====  ======================  =====================================================
     slot  name                    value
     ====  ======================  =====================================================
-    0     own_x                   (x - 50) / 50, in [-1, 1] inside the arena
-    1     own_y                   (y - 50) / 50
-    2     own_cos_yaw             cos(heading)
+    0     target_f                (target - own position), forward component / 50
+    1     target_l                (target - own position), port component / 50
+    2     own_cos_yaw             cos(heading), heading from the world x axis (east)
     3     own_sin_yaw             sin(heading)
-    4     own_vx                  vx / 5
-    5     own_vy                  vy / 5
+    4     own_surge               own velocity, forward component / 5
+    5     own_sway                own velocity, port component / 5
     6     own_target_distance     d(self, target) / 50
     7     enemy_visible           1 if d(self, enemy) <= obs_range, else 0
-    8     enemy_rel_x             (x_enemy - x) / 50, 0 when not visible
-    9     enemy_rel_y             (y_enemy - y) / 50, 0 when not visible
-    10    enemy_rel_vx            (vx_enemy - vx) / 5, 0 when not visible
-    11    enemy_rel_vy            (vy_enemy - vy) / 5, 0 when not visible
+    8     enemy_rel_f             (enemy - own position), forward / 50, 0 when not visible
+    9     enemy_rel_l             (enemy - own position), port / 50, 0 when not visible
+    10    enemy_rel_vf            (enemy - own velocity), forward / 5, 0 when not visible
+    11    enemy_rel_vl            (enemy - own velocity), port / 5, 0 when not visible
     ====  ======================  =====================================================
 
     Rewards: named terms (``rewards.ATTACKER_TERMS``, ``rewards.DEFENDER_TERMS``) weighted by
@@ -242,23 +245,28 @@ class USVDuelEnv(ParallelEnv):
         u0, v0, _, u1, v1, _ = self._qvel.tolist()
         cx, cy = TARGET
         ps, vs = 1.0 / POS_SCALE, 1.0 / VEL_SCALE
-        d_target0 = math.hypot(x0 - cx, y0 - cy)
-        d_target1 = math.hypot(x1 - cx, y1 - cy)
+        c0, s0, c1, s1 = math.cos(h0), math.sin(h0), math.cos(h1), math.sin(h1)
+        tx0, ty0, tx1, ty1 = cx - x0, cy - y0, cx - x1, cy - y1  # boat -> target, world
+        d_target0 = math.hypot(tx0, ty0)
+        d_target1 = math.hypot(tx1, ty1)
         rx, ry = x1 - x0, y1 - y0
+        rvx, rvy = u1 - u0, v1 - v0
         d_pair = math.hypot(rx, ry)
-        if d_pair <= self.config.obs_range:
-            e0 = (1.0, rx * ps, ry * ps, (u1 - u0) * vs, (v1 - v0) * vs)
-            e1 = (1.0, -e0[1], -e0[2], -e0[3], -e0[4])
+        if d_pair <= self.config.obs_range:  # enemy, relative, in each boat's own frame
+            e0 = (1.0, (rx * c0 + ry * s0) * ps, (ry * c0 - rx * s0) * ps,
+                  (rvx * c0 + rvy * s0) * vs, (rvy * c0 - rvx * s0) * vs)
+            e1 = (1.0, -(rx * c1 + ry * s1) * ps, -(ry * c1 - rx * s1) * ps,
+                  -(rvx * c1 + rvy * s1) * vs, -(rvy * c1 - rvx * s1) * vs)
         else:
             e0 = e1 = _NO_ENEMY
         obs_a = np.array(
-            ((x0 - cx) * ps, (y0 - cy) * ps, math.cos(h0), math.sin(h0), u0 * vs, v0 * vs,
-             d_target0 * ps, *e0),
+            ((tx0 * c0 + ty0 * s0) * ps, (ty0 * c0 - tx0 * s0) * ps, c0, s0,
+             (u0 * c0 + v0 * s0) * vs, (v0 * c0 - u0 * s0) * vs, d_target0 * ps, *e0),
             dtype=np.float32,
         )  # fmt: skip
         obs_d = np.array(
-            ((x1 - cx) * ps, (y1 - cy) * ps, math.cos(h1), math.sin(h1), u1 * vs, v1 * vs,
-             d_target1 * ps, *e1),
+            ((tx1 * c1 + ty1 * s1) * ps, (ty1 * c1 - tx1 * s1) * ps, c1, s1,
+             (u1 * c1 + v1 * s1) * vs, (v1 * c1 - u1 * s1) * vs, d_target1 * ps, *e1),
             dtype=np.float32,
         )  # fmt: skip
         out0 = not (0.0 <= x0 <= ARENA_SIZE and 0.0 <= y0 <= ARENA_SIZE)

@@ -17,6 +17,23 @@ from envs.usv.env import ATTACKER, DEFENDER, POS_SCALE, VEL_SCALE
 _TWO_PI = 2.0 * math.pi
 
 
+def world_frame(obs: np.ndarray) -> list[float]:
+    """The observation with its vectors turned back into the world frame: own position
+    relative to the target, cos/sin heading, own velocity, distance, visibility, the enemy's
+    relative position and velocity (the players below reason in world coordinates)."""
+    o = obs.tolist()
+    c, s = o[2], o[3]
+
+    def world(f: float, l: float) -> tuple[float, float]:
+        return f * c - l * s, f * s + l * c
+
+    tx, ty = world(o[0], o[1])
+    vx, vy = world(o[4], o[5])
+    ex, ey = world(o[8], o[9])
+    evx, evy = world(o[10], o[11])
+    return [-tx, -ty, c, s, vx, vy, o[6], o[7], ex, ey, evx, evy]
+
+
 def _rudder_towards(obs: np.ndarray, dx: float, dy: float, gain: float) -> float:
     """Rudder in [-1, 1] turning the bow towards the direction (dx, dy); positive is to port."""
     error = math.atan2(dy, dx) - math.atan2(obs[3], obs[2])
@@ -57,7 +74,7 @@ class ScriptedDefender:
         """Deterministic: nothing to reset."""
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        o = obs.tolist()
+        o = world_frame(obs)
         if o[7] > 0.5:
             rx, ry = o[8] * POS_SCALE, o[9] * POS_SCALE
             evx, evy = (o[4] + o[10]) * VEL_SCALE, (o[5] + o[11]) * VEL_SCALE
@@ -106,7 +123,7 @@ class ScriptedAttacker:
         """Deterministic: nothing to reset."""
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        o = obs.tolist()
+        o = world_frame(obs)
         tx, ty = -o[0] * POS_SCALE, -o[1] * POS_SCALE  # to the target, metres
         target_bearing = math.atan2(ty, tx)
         bearing = target_bearing

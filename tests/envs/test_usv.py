@@ -116,13 +116,30 @@ def test_observation_slots_match_the_state():
     env.data.qvel[:] = (1.0, -2.0, 0.0, 3.0, 0.5, 0.0)
     obs_a, obs_d, _ = env._observe()
     d_pair = math.hypot(15.0, 20.0)  # 25 m: visible
+    def own_frame(x, y, yaw):  # world vector -> (forward, port) of a boat heading ``yaw``
+        return (x * math.cos(yaw) + y * math.sin(yaw), y * math.cos(yaw) - x * math.sin(yaw))
+
+    tf, tl = own_frame(50 - 30, 50 - 40, 0.3)
+    vf, vl = own_frame(1.0, -2.0, 0.3)
+    ef, el = own_frame(15.0, 20.0, 0.3)
+    evf, evl = own_frame(2.0, 2.5, 0.3)
     expect_a = [
-        (30 - 50) / POS_SCALE, (40 - 50) / POS_SCALE, math.cos(0.3), math.sin(0.3),
-        1.0 / VEL_SCALE, -2.0 / VEL_SCALE, math.hypot(20, 10) / POS_SCALE, 1.0,
-        15 / POS_SCALE, 20 / POS_SCALE, 2.0 / VEL_SCALE, 2.5 / VEL_SCALE,
+        tf / POS_SCALE, tl / POS_SCALE, math.cos(0.3), math.sin(0.3),
+        vf / VEL_SCALE, vl / VEL_SCALE, math.hypot(20, 10) / POS_SCALE, 1.0,
+        ef / POS_SCALE, el / POS_SCALE, evf / VEL_SCALE, evl / VEL_SCALE,
     ]  # fmt: skip
-    np.testing.assert_allclose(obs_a, expect_a, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(obs_d[8:], -obs_a[8:], atol=1e-7)
+    np.testing.assert_allclose(obs_a, expect_a, rtol=1e-6, atol=1e-6)
+    df, dl = own_frame(-15.0, -20.0, -2.0)
+    dvf, dvl = own_frame(-2.0, -2.5, -2.0)
+    expect_d = [1.0, df / POS_SCALE, dl / POS_SCALE, dvf / VEL_SCALE, dvl / VEL_SCALE]
+    np.testing.assert_allclose(obs_d[7:], expect_d, rtol=1e-6, atol=1e-6)
+    # the world frame comes back from the observation alone (what the scripted players use)
+    from envs.usv.scripted import world_frame
+
+    w = world_frame(obs_a)
+    np.testing.assert_allclose(w[:2], [(30 - 50) / POS_SCALE, (40 - 50) / POS_SCALE], atol=1e-6)
+    np.testing.assert_allclose(w[4:6], [1.0 / VEL_SCALE, -2.0 / VEL_SCALE], atol=1e-6)
+    np.testing.assert_allclose(w[8:], [0.3, 0.4, 0.4, 0.5], atol=1e-6)
     assert obs_d[6] == pytest.approx(math.hypot(5, 10) / POS_SCALE, rel=1e-6)
     assert d_pair < env.config.obs_range
 

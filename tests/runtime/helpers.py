@@ -24,6 +24,8 @@ def toy_cfg(**over) -> TrainConfig:
         "eval_episodes": 0,
         "checkpoint_every": 1,
         "ppo": {"hidden": 16, "minibatch_size": 64, "epochs": 2},
+        # room for the tests' pushes without a training thread draining the buffer
+        "runtime": {"buffer_rounds": 20.0},
     }
     data.update(over)
     return TrainConfig.from_dict(data)

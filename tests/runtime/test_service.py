@@ -14,7 +14,7 @@ TOKEN = "test-token"
 
 @pytest.fixture
 def service(tmp_path):
-    core = toy_core(tmp_path, runtime={"max_episode_bytes": 200_000})
+    core = toy_core(tmp_path, runtime={"max_episode_bytes": 200_000, "buffer_rounds": 20.0})
     server, port = serve(core, TOKEN, "127.0.0.1", 0, max_episode_bytes=200_000)
     client = LearnerClient(f"127.0.0.1:{port}", TOKEN)
     yield core, client, port
@@ -177,3 +177,24 @@ def test_tls(tmp_path):
     finally:
         core.stop()
         server.stop(grace=0)
+
+
+def test_backpressure_and_one_round_at_a_time(tmp_path):
+    from learner.core import BufferFull
+
+    core = toy_core(tmp_path, steps_per_round=100, runtime={"buffer_rounds": 1.5})
+    episodes = toy_episodes(core, 80)
+    taken = []
+    with pytest.raises(BufferFull):
+        for i, ep in enumerate(episodes):
+            core.ingest(ep, "inc", i, wait=0.2)
+            taken.append(ep)
+    steps = sum(ep.num_steps for ep in taken)
+    # pushes wait once the buffer holds 1.5 rounds (150 steps): it never grows past that
+    assert 150 <= steps < 150 + max(ep.num_steps for ep in episodes)
+    round_ = core.take_round(timeout=1)
+    # the oldest episodes, just enough for one round
+    assert [id(e) for e in round_] == [id(e) for e in taken[: len(round_)]]
+    assert sum(e.num_steps for e in round_) >= 100
+    assert sum(e.num_steps for e in round_[:-1]) < 100
+    assert core.status()["episodes_buffered"] == len(taken) - len(round_)

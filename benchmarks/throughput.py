@@ -1,0 +1,893 @@
+"""Throughput of the actor-learner runtime on the USV duel (attacker and defender, actors
+and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
+
+1. ``tight``: one ``SceneRunner`` in this process playing whole episodes with ``NumpyActor``
+   inference of ``PPOAlgorithm``'s exported weights, sampling and recording included, no
+   transport: env steps/s over ``--seconds``. Also, for the breakdown: the env alone with
+   pre-drawn random actions, and one ``NumpyActor.act`` call on one observation.
+2. ``system``: the real distributed job (``Job`` on a local Ray instance) with
+   ``runtime.ingest_only`` (the learner only accepts and counts episodes), for each M of
+   ``--scenes``: accepted env steps/s from the ``env_steps`` of two ``job.status()`` reads
+   ``--seconds`` apart, the window opening once every worker has delivered an episode;
+   and its ratio to M x the tight-loop rate.
+3. ``train``: the same job training with the default settings, for each M of
+   ``--train-scenes``: accepted and trained env steps/s over ``--seconds`` from the first
+   update on, and whether collection overlapped learning. The update intervals come from
+   the run's ``metrics.jsonl`` (``time``, ``charts/update_seconds``) placed on this
+   process's clock; ``status()`` is polled every 0.1 s, and the accepted steps of each poll
+   interval are split between "during an update" and "between updates".
+4. ``update``: samples/s (transitions x epochs / s) of ``PPOAlgorithm._train`` on the
+   batches ``update`` would build from one round of episodes (selection, GAE and batching
+   not timed; ``update()`` as a whole is timed once, apart), against a bare torch loop over
+   copies of the same ``Actor``/``Critic``, same minibatch size, epochs, loss terms, Adam and
+   gradient clip. ``torch.set_num_threads(1)`` for both.
+5. ``broadcast``: one weights version: exporting the actors, ``encode_weights`` +
+   ``SerializeToString``, and, with ``serve()`` in this process and a ``LearnerClient``
+   weights stream open on loopback, the time from ``core._publish()`` of a bumped version
+   until the client's iterator yields it.
+6. ``ingest``: ``--episodes`` episodes pushed through ``LearnerClient.push_future`` in
+   ``--streams`` concurrent streams into ``serve()`` in this process, with an
+   ``ingest_only`` core drained by its own ``train_forever`` thread: episodes/s, env steps/s,
+   MB/s of serialised messages. The episodes are ``--templates`` real USV episodes (version
+   0, the run's policy ids) reused with distinct ``worker_id``/``episode_index`` values.
+   Client and server share this process (and its GIL).
+
+    python benchmarks/throughput.py                              # everything, ~5 minutes
+    python benchmarks/throughput.py --only tight,update --seconds 5
+    python benchmarks/throughput.py --only system --scenes 1 2 --seconds 10
+    python benchmarks/throughput.py --skip train --out /tmp/throughput.json
+
+Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
+workers of one CPU each (``runtime.scene_cpus``) can be scheduled on a smaller machine; the
+dashboard is off. Nothing is asserted: the final table reports each number against its
+target, and the JSON (``--out``) holds every raw number and the settings used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import json
+import math
+import os
+import platform
+import shutil
+import statistics
+import sys
+import tempfile
+import threading
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
+
+import envs  # noqa: E402
+from learner.algo import make_algorithm  # noqa: E402
+from learner.config import PPOConfig, TrainConfig, merge  # noqa: E402
+from learner.core import LearnerCore  # noqa: E402
+from learner.episode import Episode  # noqa: E402
+from learner.inference import NumpyActor  # noqa: E402
+from learner.rundir import RunDir  # noqa: E402
+from learner.selector import select  # noqa: E402
+from learner.trainer import Problem, build_problem  # noqa: E402
+from learner.wire import decode_weights, encode_episode, encode_weights  # noqa: E402
+from scene_workers.runner import SceneRunner  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "throughput.json"
+ENV = "usv"
+MEASUREMENTS = ("tight", "system", "train", "update", "broadcast", "ingest")
+TOKEN = "benchmark-token"
+TIGHT_TARGET = 15_000.0  # env steps/s of one scene on one core
+SYSTEM_TARGET = 0.80  # accepted steps/s of M = 2 ingesting, over 2 x tight
+TRAIN_TARGET = 2_000.0  # env steps/s end to end, training
+UPDATE_TARGET = 0.90  # learner samples/s over bare torch samples/s
+COLUMNS = ("measurement", "value", "unit", "target", "ratio/pass")
+LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+# -- helpers ------------------------------------------------------------------
+def usv_cfg(**over: Any) -> TrainConfig:
+    """The USV run with the defaults, no evaluation, and ``over`` merged in."""
+    return TrainConfig.from_dict(merge({"env": ENV, "eval_episodes": 0}, over))
+
+
+def record_episodes(problem: Problem, weights, steps: int, scenes: int, seed: int):
+    """Complete episodes of version 0 from ``scenes`` runners, round robin, >= ``steps``."""
+    runners = [
+        SceneRunner(envs.make(ENV), problem.mapping, i, seed, worker_id=f"scene-{i}")
+        for i in range(scenes)
+    ]
+    for runner in runners:
+        runner.set_weights(weights, 0)
+    episodes: list[Episode] = []
+    total = i = 0
+    while total < steps or i < scenes:
+        episodes.append(runners[i % scenes].run_episode())
+        total += episodes[-1].num_steps
+        i += 1
+    return episodes
+
+
+def load() -> list[float]:
+    return [round(x, 2) for x in os.getloadavg()]
+
+
+def median(xs: list[float]) -> float:
+    return float(statistics.median(xs)) if xs else float("nan")
+
+
+# -- 1. the tight loop ----------------------------------------------------------
+def measure_tight(seconds: float, seed: int) -> dict[str, Any]:
+    cfg = usv_cfg(seed=seed)
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    weights = algo.actor_weights()
+    env = envs.make(ENV)
+    runner = SceneRunner(env, problem.mapping, 0, seed)
+    runner.set_weights(weights, algo.version)
+    runner.run_episode()  # warm-up
+    steps = episodes = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        steps += runner.run_episode().num_steps
+        episodes += 1
+    elapsed = time.perf_counter() - start
+    rate = steps / elapsed
+
+    # the env alone, with pre-drawn random actions (as benchmarks/env_speed.py)
+    rng = np.random.default_rng(seed)
+    n = 20_000
+    actions = {}
+    for agent in env.possible_agents:
+        space = env.action_space(agent)
+        actions[agent] = rng.uniform(space.low, space.high, (n, *space.shape)).astype(space.dtype)
+    obs, _ = env.reset(seed=seed)
+    env_seconds = min(5.0, max(seconds / 4, 1.0))
+    env_steps = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < env_seconds:
+        for _ in range(256):
+            i = env_steps % n
+            env.step({a: actions[a][i] for a in env.agents})
+            env_steps += 1
+            if not env.agents:
+                env.reset()
+    env_rate = env_steps / (time.perf_counter() - start)
+
+    # one act call per policy per step: batch 1
+    obs, _ = env.reset(seed=seed)
+    act_us = {}
+    for agent in env.possible_agents:
+        pid = problem.mapping.policy_for(agent, 0)
+        actor, x = NumpyActor(weights[pid]), obs[agent][None]
+        calls = 5_000
+        start = time.perf_counter()
+        for _ in range(calls):
+            actor.act(x, rng)
+        act_us[pid] = 1e6 * (time.perf_counter() - start) / calls
+    env.close()
+    step_us = 1e6 / rate
+    return {
+        "steps_per_s": rate,
+        "steps": steps,
+        "episodes": episodes,
+        "seconds": elapsed,
+        "mean_episode_steps": steps / max(episodes, 1),
+        "us_per_step": step_us,
+        "env_only_steps_per_s": env_rate,
+        "env_only_us_per_step": 1e6 / env_rate,
+        "act_us_per_call": act_us,
+        # what remains: building the action dicts, recording, the arrays at the episode end
+        "runner_overhead_us_per_step": step_us - 1e6 / env_rate - sum(act_us.values()),
+    }
+
+
+# -- 2, 3. the distributed job --------------------------------------------------
+def start_ray(num_cpus: int) -> None:
+    """A local Ray instance with ``num_cpus`` logical CPUs; workers import from the repo."""
+    import ray
+
+    from learner.launch import init_ray
+
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    ray.init(
+        num_cpus=num_cpus,
+        include_dashboard=False,
+        log_to_driver=False,
+        configure_logging=False,
+        runtime_env={"env_vars": {"PYTHONPATH": path}},
+    )
+    init_ray(None)  # what launch() calls: a no-op on the instance started above
+
+
+def _wait_names_free(timeout: float = 20.0) -> None:
+    """The last job's named actors are gone (``ray.kill`` is asynchronous)."""
+    import ray
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            ray.get_actor("learner")
+        except ValueError:
+            return
+        time.sleep(0.2)
+
+
+def _snap(job) -> dict[str, Any]:
+    before = time.monotonic()
+    s = job.status()
+    return {
+        "t": (before + time.monotonic()) / 2,
+        "env_steps": s["env_steps"],
+        "trained_env_steps": s["trained_env_steps"],
+        "version": s["version"],
+        "buffered": s["episodes_buffered"],
+        "stale": s["episodes_stale"],
+        "lag": s["mean_policy_lag"],
+        "workers": {w: v["steps"] for w, v in s["workers"].items()},
+    }
+
+
+def run_job(
+    cfg: TrainConfig, seconds: float, poll: float, warm_version: int = 0, timeout: float = 240.0
+):
+    """Start the job, wait until every scene has delivered (and the learner reached
+    ``warm_version``), poll ``status()`` for ``seconds``, shut down. Returns the polls,
+    the startup time, the metrics rows and the workers' final stats."""
+    from learner.launch import Job
+
+    _wait_names_free()
+    out = Path(tempfile.mkdtemp(prefix="mpo-throughput-"))
+    started = time.monotonic()
+    job = Job(cfg, out, resume=False)
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            snap = _snap(job)
+            delivered = sum(1 for v in snap["workers"].values() if v > 0)
+            if delivered >= cfg.scenes and snap["version"] >= warm_version:
+                break
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"only {len(snap['workers'])} of {cfg.scenes} scenes delivered")
+            time.sleep(0.1)
+        startup = snap["t"] - started
+        polls = [snap]
+        while polls[-1]["t"] - polls[0]["t"] < seconds:
+            time.sleep(poll)
+            polls.append(_snap(job))
+    finally:
+        end = job.shutdown()
+        metrics = []
+        if (out / "metrics.jsonl").exists():
+            metrics = [
+                json.loads(line)
+                for line in (out / "metrics.jsonl").read_text().splitlines()
+                if line
+            ]
+        shutil.rmtree(out, ignore_errors=True)
+    workers = {w: {k: v for k, v in s.items() if k != "node_id"} for w, s in end["workers"].items()}
+    return polls, startup, metrics, workers
+
+
+def _window(polls: list[dict[str, Any]]) -> dict[str, Any]:
+    first, last = polls[0], polls[-1]
+    dt = last["t"] - first["t"]
+    return {
+        "seconds": dt,
+        "accepted_steps": last["env_steps"] - first["env_steps"],
+        "accepted_steps_per_s": (last["env_steps"] - first["env_steps"]) / dt,
+        "trained_steps_per_s": (last["trained_env_steps"] - first["trained_env_steps"]) / dt,
+        "per_worker_steps_per_s": {
+            w: (last["workers"][w] - first["workers"].get(w, 0)) / dt for w in last["workers"]
+        },
+    }
+
+
+def measure_system(scenes: int, seconds: float, seed: int) -> dict[str, Any]:
+    cfg = usv_cfg(
+        seed=seed,
+        scenes=scenes,
+        steps=10**12,
+        checkpoint_every=10**6,  # ingest-only rounds would otherwise save a checkpoint per 10
+        runtime={"ingest_only": True},
+    )
+    polls, startup, _, workers = run_job(cfg, seconds, poll=0.5)
+    return {"scenes": scenes, "startup_seconds": startup, **_window(polls), "workers": workers}
+
+
+def _overlap(a0: float, a1: float, b0: float, b1: float) -> float:
+    return max(0.0, min(a1, b1) - max(a0, b0))
+
+
+def _samples(row: dict[str, Any]) -> dict[str, float]:
+    """Transitions each policy trained on in one update (none: nothing was fresh)."""
+    return {k.split("/")[0]: v for k, v in row.items() if k.endswith("/losses/samples")}
+
+
+def measure_train(scenes: int, seconds: float, seed: int) -> dict[str, Any]:
+    cfg = usv_cfg(seed=seed, scenes=scenes, steps=10**9)
+    # the window opens after the first update: the pipeline is full and has turned once
+    polls, startup, rows, workers = run_job(cfg, seconds, poll=0.1, warm_version=1)
+    # place each update on this clock: it ended at offset + row["time"] (time since the
+    # core started, on the same CLOCK_MONOTONIC), and offset is at most (first poll that
+    # saw the version) - row["time"]; the smallest such bound is the tightest
+    seen = {}
+    for p in polls:
+        seen.setdefault(p["version"], p["t"])
+    bounds = [seen[r["updates"]] - r["time"] for r in rows if r["updates"] in seen]
+    intervals, offset = [], 0.0
+    if bounds:
+        offset = min(bounds)
+        for r in rows:
+            end = offset + r["time"]
+            intervals.append((end - r["charts/update_seconds"], end))
+    during = {"t": 0.0, "steps": 0.0, "active": 0.0}
+    between = {"t": 0.0, "steps": 0.0, "active": 0.0}
+    for p0, p1 in zip(polls, polls[1:], strict=False):
+        dt = p1["t"] - p0["t"]
+        ds = p1["env_steps"] - p0["env_steps"]
+        inside = min(dt, sum(_overlap(p0["t"], p1["t"], a, b) for a, b in intervals))
+        for part, share in ((during, inside), (between, dt - inside)):
+            part["t"] += share
+            part["steps"] += ds * share / dt if dt > 0 else 0.0
+            part["active"] += share if ds > 0 else 0.0
+    in_window = [r for r in rows if r["updates"] in seen and r["updates"] > polls[0]["version"]]
+    rounds = {}
+    if len(in_window) >= 2:
+        a = next(p for p in polls if p["version"] == in_window[0]["updates"])
+        b = next(p for p in polls if p["version"] == in_window[-1]["updates"])
+        if b["t"] > a["t"]:
+            rounds = {
+                "updates": in_window[-1]["updates"] - in_window[0]["updates"],
+                "trained_steps_per_s": (b["trained_env_steps"] - a["trained_env_steps"])
+                / (b["t"] - a["t"]),
+            }
+    window = _window(polls)
+    t0 = polls[0]["t"]
+    update_s = [r["charts/update_seconds"] for r in rows]
+    trained_s = [r["charts/update_seconds"] for r in rows if _samples(r)]
+    return {
+        "scenes": scenes,
+        "startup_seconds": startup,
+        **window,
+        "updates_in_window": polls[-1]["version"] - polls[0]["version"],
+        "between_first_and_last_update": rounds,
+        "update_seconds": update_s,
+        "mean_update_seconds": sum(trained_s) / len(trained_s) if trained_s else float("nan"),
+        "updates_without_samples": len(update_s) - len(trained_s),
+        "fraction_of_wall_in_updates": during["t"] / max(window["seconds"], 1e-9),
+        "fraction_of_update_time_collecting": during["active"] / during["t"]
+        if during["t"]
+        else float("nan"),
+        "accepted_steps_per_s_during_updates": during["steps"] / during["t"]
+        if during["t"]
+        else float("nan"),
+        "accepted_steps_per_s_between_updates": between["steps"] / between["t"]
+        if between["t"]
+        else float("nan"),
+        "episodes_stale": polls[-1]["stale"],
+        "episodes_stale_in_window": polls[-1]["stale"] - polls[0]["stale"],
+        "mean_policy_lag": polls[-1]["lag"],
+        "workers": workers,
+        # raw: every update (its end on the window's clock) and every poll
+        "updates": [
+            {
+                "version": r["updates"],
+                "end_t": offset + r["time"] - t0 if bounds else None,
+                "seconds": r["charts/update_seconds"],
+                "trained_env_steps": r["charts/env_steps"],
+                "samples": _samples(r),
+            }
+            for r in rows
+        ],
+        "polls": {
+            "columns": ["t", "env_steps", "trained_env_steps", "version", "buffered", "stale"],
+            "rows": [
+                [
+                    round(p["t"] - t0, 3),
+                    p["env_steps"],
+                    p["trained_env_steps"],
+                    p["version"],
+                    p["buffered"],
+                    p["stale"],
+                ]
+                for p in polls
+            ],
+        },
+    }
+
+
+# -- 4. learner update vs bare torch -------------------------------------------------
+def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOConfig) -> None:
+    """PPO epochs in the simplest form: clipped surrogate, value loss, entropy, clip, step.
+    Diagonal Gaussian actor with state-independent log-std (the USV actions are Box)."""
+    n = int(batch["obs"].shape[0])
+    mb = min(cfg.minibatch_size, n)
+    eps = cfg.eps()
+    params = [*actor.parameters(), *critic.parameters()]
+    for _ in range(cfg.epochs):
+        order = torch.randperm(n)
+        for start in range(0, n - mb + 1, mb):
+            idx = order[start : start + mb]
+            adv = batch["advantages"][idx]
+            if cfg.norm_adv and mb > 1:
+                adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            mean = actor.net(batch["obs"][idx])
+            log_std = actor.log_std.clamp(-5.0, 2.0)
+            z = (batch["actions"][idx] - mean) / log_std.exp()
+            logp = (-0.5 * z * z - log_std - LOG_SQRT_2PI).sum(-1)
+            ratio = (logp - batch["logp"][idx].sum(-1)).exp()
+            pg_loss = -torch.min(ratio * adv, ratio.clamp(1 - eps, 1 + eps) * adv).mean()
+            v_loss = 0.5 * (critic(batch["critic_obs"][idx]) - batch["returns"][idx]).pow(2).mean()
+            entropy = (0.5 + LOG_SQRT_2PI + log_std).sum()
+            loss = pg_loss + cfg.vf_coef * v_loss - cfg.ent_coef * entropy
+            optim.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+            optim.step()
+
+
+def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
+    torch.set_num_threads(1)
+    cfg = usv_cfg(seed=seed, steps_per_round=round_steps)
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    episodes = record_episodes(problem, algo.actor_weights(), round_steps, 2, seed)
+    # the batches update() would train on (its preparation, not timed here)
+    chosen, _ = select(episodes, algo.kinds, algo.selector_cfg)
+    batches = {}
+    for pid, items in chosen.items():
+        if items:
+            batches[pid] = algo._batch(pid, items)
+            algo._filter_unlikely(pid, batches[pid])
+    bare = {}
+    for pid in batches:
+        actor, critic = copy.deepcopy(algo.actors[pid]), copy.deepcopy(algo.critics[pid])
+        optim = torch.optim.Adam(
+            [*actor.parameters(), *critic.parameters()], lr=cfg.ppo.lr, eps=1e-5
+        )
+        bare[pid] = (actor, critic, optim)
+    ppo = cfg.ppo
+    learner_s, bare_s = [], []
+    samples = 0
+    for batch in batches.values():
+        n = int(batch["obs"].shape[0])
+        mb = min(ppo.minibatch_size, n)
+        samples += ppo.epochs * (n // mb) * mb
+    for _ in range(repeats):  # alternate, so that a busy moment hits both alike
+        start = time.perf_counter()
+        for pid, batch in batches.items():
+            algo._train(pid, batch)
+        learner_s.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        for pid, batch in batches.items():
+            bare_train(*bare[pid], batch, ppo)
+        bare_s.append(time.perf_counter() - start)
+    start = time.perf_counter()
+    algo.update(episodes, 0.0)
+    full_s = time.perf_counter() - start
+    learner_rate, bare_rate = samples / min(learner_s), samples / min(bare_s)
+    return {
+        "timed": "PPOAlgorithm._train(pid, batch) for each policy, on update()'s batches",
+        "round_env_steps": sum(ep.num_steps for ep in episodes),
+        "episodes": len(episodes),
+        "batch_transitions": {pid: int(b["obs"].shape[0]) for pid, b in batches.items()},
+        "samples_per_pass": samples,
+        "epochs": ppo.epochs,
+        "minibatch_size": ppo.minibatch_size,
+        "learner_seconds": learner_s,
+        "bare_seconds": bare_s,
+        "learner_samples_per_s": learner_rate,
+        "bare_samples_per_s": bare_rate,
+        "ratio": learner_rate / bare_rate,
+        "full_update_seconds": full_s,
+        "full_update_env_steps_per_s": sum(ep.num_steps for ep in episodes) / full_s,
+        "torch_threads": torch.get_num_threads(),
+    }
+
+
+# -- 5. one weights broadcast ----------------------------------------------------------
+def measure_broadcast(repeats: int, seed: int) -> dict[str, Any]:
+    from learner.client import LearnerClient
+    from learner.service import serve
+
+    cfg = usv_cfg(seed=seed)
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    export_s, encode_s, decode_s = [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        weights = algo.actor_weights()
+        t1 = time.perf_counter()
+        data = encode_weights(algo.version, weights).SerializeToString()
+        t2 = time.perf_counter()
+        export_s.append(t1 - t0)
+        encode_s.append(t2 - t1)
+    tmp = Path(tempfile.mkdtemp(prefix="mpo-throughput-"))
+    core = LearnerCore(cfg, algo, problem, RunDir(tmp, tensorboard=False))
+    server, port = serve(core, TOKEN)
+    client = LearnerClient(f"127.0.0.1:{port}", TOKEN)
+    publish_s, delivery_s, total_s = [], [], []
+    try:
+        stream = client.weights("bench", -1)
+        first = next(stream)
+        assert first.version == algo.version
+        for _ in range(repeats):
+            algo.version += 1
+            t0 = time.perf_counter()
+            core._publish()
+            t1 = time.perf_counter()
+            msg = next(stream)
+            t2 = time.perf_counter()
+            if msg.version != algo.version:
+                raise RuntimeError(f"stream yielded version {msg.version}, not {algo.version}")
+            publish_s.append(t1 - t0)
+            delivery_s.append(t2 - t1)
+            total_s.append(t2 - t0)
+            start = time.perf_counter()
+            version, weights, _ = decode_weights(msg)
+            _actors = {pid: NumpyActor(w) for pid, w in weights.items()}
+            decode_s.append(time.perf_counter() - start)
+        stream.cancel()
+    finally:
+        client.close()
+        core.stop()
+        server.stop(grace=0)
+        shutil.rmtree(tmp, ignore_errors=True)
+    ms = 1e3
+    return {
+        "bytes": len(data),
+        "repeats": repeats,
+        "export_ms": ms * median(export_s),
+        "encode_serialise_ms": ms * median(encode_s),
+        "publish_ms": ms * median(publish_s),
+        "publish_to_received_ms": ms * median(total_s),
+        "publish_to_received_ms_min": ms * min(total_s),
+        "delivery_ms": ms * median(delivery_s),
+        "worker_decode_ms": ms * median(decode_s),
+        "raw_seconds": {
+            "export": export_s,
+            "encode_serialise": encode_s,
+            "publish": publish_s,
+            "delivery": delivery_s,
+        },
+    }
+
+
+# -- 6. ingest through gRPC -------------------------------------------------------------
+def measure_ingest(episodes: int, streams: int, templates: int, seed: int) -> dict[str, Any]:
+    from learner.client import LearnerClient
+    from learner.service import serve
+    from protos import mpo_pb2 as pb
+
+    cfg = usv_cfg(seed=seed, steps=10**12, checkpoint_every=10**6, runtime={"ingest_only": True})
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    recorded = []
+    runner = SceneRunner(envs.make(ENV), problem.mapping, 0, seed, worker_id="scene-0")
+    runner.set_weights(algo.actor_weights(), 0)
+    for _ in range(templates):
+        recorded.append(runner.run_episode())
+    bases = [encode_episode(ep) for ep in recorded]
+    steps_of = [ep.num_steps for ep in recorded]
+    messages: list[list[pb.Episode]] = [[] for _ in range(streams)]
+    total_steps = total_bytes = 0
+    for i in range(episodes):
+        s, k = i % streams, i % templates
+        m = pb.Episode()
+        m.CopyFrom(bases[k])
+        m.worker_id = f"bench-{s}"
+        m.incarnation = f"bench-{s}"
+        m.episode_index = i // streams
+        messages[s].append(m)
+        total_steps += steps_of[k]
+        total_bytes += m.ByteSize()
+    tmp = Path(tempfile.mkdtemp(prefix="mpo-throughput-"))
+    core = LearnerCore(cfg, algo, problem, RunDir(tmp, tensorboard=False))
+    stop = threading.Event()
+    drain = threading.Thread(target=core.train_forever, args=(stop,), daemon=True)
+    drain.start()
+    server, port = serve(core, TOKEN)
+    clients = [LearnerClient(f"127.0.0.1:{port}", TOKEN) for _ in range(streams)]
+    try:
+        start = time.perf_counter()
+        futures = [c.push_future(msgs) for c, msgs in zip(clients, messages, strict=True)]
+        replies = [f.result() for f in futures]
+        elapsed = time.perf_counter() - start
+        status = core.status()
+    finally:
+        for c in clients:
+            c.close()
+        stop.set()
+        core.stop()
+        drain.join(timeout=10)
+        server.stop(grace=0)
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {
+        "episodes": episodes,
+        "streams": streams,
+        "templates": templates,
+        "how": "templates re-sent with distinct worker_id/episode_index, version 0",
+        "env_steps": total_steps,
+        "bytes": total_bytes,
+        "mean_episode_bytes": total_bytes / episodes,
+        "seconds": elapsed,
+        "episodes_per_s": episodes / elapsed,
+        "env_steps_per_s": total_steps / elapsed,
+        "mb_per_s": total_bytes / 1e6 / elapsed,
+        "accepted": sum(r.accepted for r in replies),
+        "stale": sum(r.stale for r in replies),
+        "counts": {k: v for k, v in status.items() if k.startswith("episodes_")},
+        "rejected_by_reason": status["rejected_by_reason"],
+    }
+
+
+# -- the table ---------------------------------------------------------------------
+def _judge(value: float, target: float | None) -> str:
+    if target is None or not math.isfinite(value):
+        return "-"
+    ratio = value / target
+    return f"{ratio:.2f} {'pass' if ratio >= 1 else 'below'}"
+
+
+def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str, str]]:
+    """Rows of (measurement, value, unit, target, ratio/pass)."""
+    rows: list[tuple[str, str, str, str, str]] = []
+
+    def row(name, value, unit, target="-", judged="-", fmt=",.0f"):
+        text = "error" if value is None else format(value, fmt)
+        rows.append((name, text, unit, target, judged))
+
+    tight = results.get("tight", {})
+    tight_rate = tight.get("steps_per_s")
+    if "error" in tight:
+        row("tight loop", None, "", "", tight["error"])
+    elif tight:
+        row(
+            "tight loop, 1 scene",
+            tight_rate,
+            "steps/s",
+            f">= {TIGHT_TARGET:,.0f}",
+            _judge(tight_rate, TIGHT_TARGET),
+        )
+        row("  env alone (random actions)", tight["env_only_steps_per_s"], "steps/s")
+        for pid, us in tight["act_us_per_call"].items():
+            row(f"  NumpyActor.act, {pid}", us, "us/call", fmt=".1f")
+        row("  runner overhead", tight["runner_overhead_us_per_step"], "us/step", fmt=".1f")
+    for r in results.get("system", []):
+        m = r.get("scenes")
+        if "error" in r:
+            row(f"system ingest-only, M={m}", None, "", "", r["error"])
+            continue
+        rate = r["accepted_steps_per_s"]
+        ratio = rate / (m * tight_rate) if tight_rate else float("nan")
+        target = f">= {SYSTEM_TARGET:.0%} of M x tight" if m == 2 else "-"
+        if m > cores:
+            target = f"- ({m} workers on {cores} cores)"
+        judged = f"{ratio:.2f}" if math.isfinite(ratio) else "-"
+        if m == 2 and math.isfinite(ratio):
+            judged += " pass" if ratio >= SYSTEM_TARGET else " below"
+        row(f"system ingest-only, M={m}", rate, "steps/s", target, judged)
+    for r in results.get("train", []):
+        m = r.get("scenes")
+        if "error" in r:
+            row(f"system training, M={m}", None, "", "", r["error"])
+            continue
+        trained = r["between_first_and_last_update"].get(
+            "trained_steps_per_s", r["trained_steps_per_s"]
+        )
+        row(f"system training, M={m}: accepted", r["accepted_steps_per_s"], "steps/s")
+        row(
+            f"system training, M={m}: trained",
+            trained,
+            "steps/s",
+            f">= {TRAIN_TARGET:,.0f}",
+            _judge(trained, TRAIN_TARGET),
+        )
+        row("  update seconds (mean)", r["mean_update_seconds"], "s", fmt=".2f")
+        row("  updates that trained on nothing", r["updates_without_samples"], "updates")
+        row("  wall time in updates", r["fraction_of_wall_in_updates"], "fraction", fmt=".2f")
+        row(
+            "  update time with collection",
+            r["fraction_of_update_time_collecting"],
+            "fraction",
+            fmt=".2f",
+        )
+        row("  accepted during updates", r["accepted_steps_per_s_during_updates"], "steps/s")
+        row("  accepted between updates", r["accepted_steps_per_s_between_updates"], "steps/s")
+        row("  episodes gone stale in window", r["episodes_stale_in_window"], "episodes")
+    up = results.get("update", {})
+    if "error" in up:
+        row("learner update", None, "", "", up["error"])
+    elif up:
+        row("learner _train", up["learner_samples_per_s"], "samples/s")
+        row(
+            "bare torch loop",
+            up["bare_samples_per_s"],
+            "samples/s",
+            f"learner >= {UPDATE_TARGET:.0%}",
+            f"{up['ratio']:.2f} {'pass' if up['ratio'] >= UPDATE_TARGET else 'below'}",
+        )
+        row("  whole update() of the round", up["full_update_seconds"], "s", fmt=".2f")
+    b = results.get("broadcast", {})
+    if "error" in b:
+        row("weights broadcast", None, "", "", b["error"])
+    elif b:
+        row("weights message", b["bytes"], "bytes")
+        row("  export actors", b["export_ms"], "ms", fmt=".2f")
+        row("  encode + serialise", b["encode_serialise_ms"], "ms", fmt=".2f")
+        row("  publish -> client has it", b["publish_to_received_ms"], "ms", fmt=".2f")
+        row("  worker decode + NumpyActor", b["worker_decode_ms"], "ms", fmt=".2f")
+    g = results.get("ingest", {})
+    if "error" in g:
+        row("gRPC ingest", None, "", "", g["error"])
+    elif g:
+        name = f"gRPC ingest {g['episodes']:,} eps, {g['streams']} streams"
+        row(name, g["episodes_per_s"], "episodes/s")
+        row("  env steps", g["env_steps_per_s"], "steps/s")
+        row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
+    return rows
+
+
+def print_table(rows: list[tuple[str, str, str, str, str]]) -> None:
+    head = COLUMNS
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(5)]
+    for r in [head, *rows]:
+        print(
+            f"{r[0]:<{widths[0]}}  {r[1]:>{widths[1]}}  {r[2]:<{widths[2]}}  "
+            f"{r[3]:<{widths[3]}}  {r[4]}"
+        )
+
+
+# -- main -----------------------------------------------------------------------------
+def _guard(name: str, fn, *args) -> dict[str, Any]:
+    """Run one measurement; an error is reported, and the others still run."""
+    print(f"[{time.strftime('%H:%M:%S')}] {name} ...", flush=True)
+    try:
+        return fn(*args)
+    except Exception as err:
+        traceback.print_exc()
+        return {"error": f"{type(err).__name__}: {err}"}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default=",".join(MEASUREMENTS), help="comma-separated subset")
+    parser.add_argument("--skip", default="", help="comma-separated measurements to leave out")
+    parser.add_argument("--seconds", type=float, default=20.0, help="tight loop, system, train")
+    parser.add_argument("--scenes", type=int, nargs="+", default=[1, 2, 4])
+    parser.add_argument("--train-scenes", type=int, nargs="+", default=[2])
+    parser.add_argument("--round-steps", type=int, default=TrainConfig().steps_per_round)
+    parser.add_argument("--update-repeats", type=int, default=2)
+    parser.add_argument("--broadcast-repeats", type=int, default=20)
+    parser.add_argument("--episodes", type=int, default=10_000, help="ingest")
+    parser.add_argument("--streams", type=int, default=4, help="ingest")
+    parser.add_argument("--templates", type=int, default=32, help="distinct recorded episodes")
+    parser.add_argument("--ray-cpus", type=int, default=None, help="default max(4, M)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    args = parser.parse_args(argv)
+    chosen = [m.strip() for m in args.only.split(",") if m.strip()]
+    skipped = {m.strip() for m in args.skip.split(",") if m.strip()}
+    unknown = (set(chosen) | skipped) - set(MEASUREMENTS)
+    if unknown:
+        parser.error(f"unknown measurements {sorted(unknown)}; known: {', '.join(MEASUREMENTS)}")
+    todo = [m for m in MEASUREMENTS if m in chosen and m not in skipped]
+
+    cores = os.cpu_count() or 1
+    load_start = load()
+    started = time.perf_counter()
+    results: dict[str, Any] = {}
+    # in-process measurements first, while no Ray processes run beside them
+    if "tight" in todo:
+        results["tight"] = _guard("tight", measure_tight, args.seconds, args.seed)
+    if "update" in todo:
+        results["update"] = _guard(
+            "update", measure_update, args.round_steps, args.update_repeats, args.seed
+        )
+    if "broadcast" in todo:
+        results["broadcast"] = _guard(
+            "broadcast", measure_broadcast, args.broadcast_repeats, args.seed
+        )
+    if "ingest" in todo:
+        results["ingest"] = _guard(
+            "ingest", measure_ingest, args.episodes, args.streams, args.templates, args.seed
+        )
+    ray_cpus = None
+    if "system" in todo or "train" in todo:
+        import ray
+
+        wanted = [*(args.scenes if "system" in todo else []), *args.train_scenes]
+        ray_cpus = args.ray_cpus or max(4, *wanted)
+        start_ray(ray_cpus)
+        try:
+            if "system" in todo:
+                results["system"] = [
+                    {
+                        "scenes": m,
+                        **_guard(f"system M={m}", measure_system, m, args.seconds, args.seed),
+                    }
+                    for m in args.scenes
+                ]
+            if "train" in todo:
+                results["train"] = [
+                    {
+                        "scenes": m,
+                        **_guard(f"train M={m}", measure_train, m, args.seconds, args.seed),
+                    }
+                    for m in args.train_scenes
+                ]
+        finally:
+            ray.shutdown()
+
+    rows = table(results, cores)
+    print()
+    print_table(rows)
+    report = {
+        "config": {
+            "env": ENV,
+            "measurements": todo,
+            "seconds": args.seconds,
+            "scenes": args.scenes,
+            "train_scenes": args.train_scenes,
+            "round_steps": args.round_steps,
+            "update_repeats": args.update_repeats,
+            "broadcast_repeats": args.broadcast_repeats,
+            "ingest_episodes": args.episodes,
+            "ingest_streams": args.streams,
+            "ingest_templates": args.templates,
+            "seed": args.seed,
+            "ray_num_cpus": ray_cpus,
+            "ray_dashboard": False,
+            "ppo": dataclasses.asdict(PPOConfig()),
+            "steps_per_round": TrainConfig().steps_per_round,
+            "system_overrides": {
+                "runtime.ingest_only": True,
+                "eval_episodes": 0,
+                "steps": 10**12,
+                "checkpoint_every": 10**6,
+            },
+            "train_overrides": {"eval_episodes": 0, "steps": 10**9},
+        },
+        "targets": {
+            "tight_steps_per_s": TIGHT_TARGET,
+            "system_m2_ratio": SYSTEM_TARGET,
+            "train_steps_per_s": TRAIN_TARGET,
+            "update_ratio": UPDATE_TARGET,
+        },
+        "results": results,
+        "table": [dict(zip(COLUMNS, r, strict=True)) for r in rows],
+        "wall_seconds": time.perf_counter() - started,
+        "load_average_start": load_start,
+        "load_average_end": load(),
+        "cpu_count": cores,
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "versions": _versions(),
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(report, indent=2, default=float) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _versions() -> dict[str, str]:
+    out = {"numpy": np.__version__, "torch": torch.__version__}
+    for name in ("ray", "grpc", "mujoco"):
+        try:
+            out[name] = __import__(name).__version__
+        except ImportError:
+            out[name] = "missing"
+    return out
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
