@@ -16,6 +16,7 @@ import numpy as np
 
 HEADS = ("gaussian", "categorical", "deterministic")
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+NOISE_BLOCK = 256  # Gaussian noise rows drawn per generator call
 
 
 @dataclass
@@ -54,6 +55,9 @@ class NumpyActor:
             self._log_std = np.asarray(a["log_std"], np.float32)
             self._std = np.exp(self._log_std)
             self._logp_const = -self._log_std - np.float32(_LOG_SQRT_2PI)
+            self._noise_rng: np.random.Generator | None = None
+            self._noise = self._noise_logp = np.zeros((0, self._std.shape[0]), np.float32)
+            self._noise_at = 0
         self._box = "low" in a
         if self._box:
             self._low = np.asarray(a["low"], np.float32)
@@ -70,6 +74,21 @@ class NumpyActor:
         x += self._out_b
         return x
 
+    def _gaussian_noise(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` rows of scaled noise std * eps and their log-densities. They are drawn from
+        ``rng`` ``NOISE_BLOCK`` rows at a time (one call instead of one per step); a new
+        generator (a new episode) starts a new block, so an episode's draws depend only on
+        its own generator."""
+        if rng is not self._noise_rng or self._noise_at + n > len(self._noise):
+            rows = max(NOISE_BLOCK, n)
+            eps = rng.standard_normal((rows, self._std.shape[0]), dtype=np.float32)
+            self._noise_logp = self._logp_const - 0.5 * eps * eps
+            eps *= self._std
+            self._noise, self._noise_rng, self._noise_at = eps, rng, 0
+        i = self._noise_at
+        self._noise_at = i + n
+        return self._noise[i : i + n], self._noise_logp[i : i + n]
+
     def act(
         self, obs: np.ndarray, rng: np.random.Generator, deterministic: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -78,10 +97,8 @@ class NumpyActor:
         if self.head == "gaussian":
             if deterministic:
                 return out, np.zeros_like(out)
-            eps = rng.standard_normal(out.shape, dtype=np.float32)
-            logp = self._logp_const - 0.5 * eps * eps
-            eps *= self._std
-            out += eps
+            noise, logp = self._gaussian_noise(rng, out.shape[0])
+            out += noise
             return out, logp
         if self.head == "categorical" or not self._box:
             shifted = out - out.max(axis=-1, keepdims=True)

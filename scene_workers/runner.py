@@ -101,8 +101,8 @@ class SceneRunner:
         plan = [(self.actors[pid], members) for pid, members in groups.items()]
         zero_logp = {a: np.zeros(_logp_dim(self.env.action_space(a)), np.float32) for a in scripted}
         deterministic = self.deterministic
-        # per agent: obs, action, logp, reward, terminated, truncated, success
-        rec = {a: ([], [], [], [], [], [], []) for a in self.agents}
+        # per agent, one tuple per step: obs, action, logp, reward, terminated, truncated, success
+        rec: dict[str, list[tuple]] = {a: [] for a in self.agents}
         last_obs: dict[str, np.ndarray] = {}
         outcome: dict[str, str] = {}
         env = self.env
@@ -128,22 +128,17 @@ class SceneRunner:
                     logps[agent] = zero_logp[agent]
             next_obs, rewards, terms, truncs, infos = env.step(actions)
             for agent in live:
-                o, a, lp, r, te, tr, su = rec[agent]
-                o.append(obs[agent])
-                a.append(actions[agent])
-                lp.append(logps[agent])
-                r.append(rewards[agent])
-                te.append(terms[agent])
-                tr.append(truncs[agent])
                 info = infos.get(agent)
-                su.append(bool(info.get("success", False)) if info else False)
-                if terms[agent] or truncs[agent]:
+                term, trunc = terms[agent], truncs[agent]
+                rec[agent].append((obs[agent], actions[agent], logps[agent], rewards[agent], term,
+                                   trunc, bool(info.get("success", False)) if info else False))
+                if term or trunc:
                     last_obs[agent] = next_obs[agent]
                     outcome[agent] = str(info.get("outcome", "")) if info else ""
             obs = next_obs
         trajectories = {}
         for agent in self.agents:
-            o, a, lp, r, te, tr, su = rec[agent]
+            o, a, lp, r, te, tr, su = zip(*rec[agent], strict=True) if rec[agent] else ((),) * 7
             T = len(r)
             trajectories[agent] = AgentTrajectory(
                 agent=agent,
