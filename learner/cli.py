@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         help="M parallel scenes (default: 4 serial, the CPU count distributed)",
     )
-    train.add_argument("--steps", type=_positive_int, help="budget in env steps (default 200,000)")
+    train.add_argument("--steps", type=_positive_int, help="budget in env steps (default 1,000,000)")
     train.add_argument("--seed", type=_non_negative_int, help="run seed (default 0)")
     train.add_argument("--out", type=Path, help="run directory (default runs/<env>-<algo>-s<seed>)")
     train.add_argument("--config", type=Path, help="YAML file of TrainConfig settings")
@@ -99,7 +99,67 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    status = sub.add_parser("status", help="the live state of a running distributed run")
+    status.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
+    status.add_argument("--json", action="store_true", help="print the status as JSON")
+    scale = sub.add_parser("scale", help="add or remove scene workers of a running run")
+    scale.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
+    scale.add_argument("--scenes", type=_non_negative_int, required=True, help="wanted scene workers")
     return parser
+
+
+def _client(run: Path):
+    from learner.client import LearnerClient
+
+    address, token = run / "learner_address", run / "token"
+    if not address.exists() or not token.exists():
+        raise ConfigError(f"--run: {run} has no running learner (no learner_address or token)")
+    return LearnerClient(address.read_text().strip(), token.read_text().strip())
+
+
+def _rpc(call):
+    import grpc
+
+    try:
+        return call()
+    except grpc.RpcError as err:
+        raise ConfigError(f"--run: the learner did not answer ({err.code().name}: "
+                          f"{err.details()})") from None
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    from google.protobuf.json_format import MessageToDict
+
+    client = _client(args.run)
+    s = _rpc(lambda: client.status(timeout=5))
+    if args.json:
+        import json
+
+        print(json.dumps(MessageToDict(s, preserving_proto_field_name=True), indent=2))
+        return 0
+    print(f"version {s.version}  trained {s.trained_env_steps:,}/{s.budget:,} env steps  "
+          f"{s.steps_per_second:,.0f} steps/s  lag {s.mean_policy_lag:.2f}  "
+          f"{'done' if s.done else 'running'}")
+    print(f"episodes: received {s.episodes_received}  trained {s.episodes_trained}  "
+          f"stale {s.episodes_stale}  rejected {s.episodes_rejected}  "
+          f"buffered {s.episodes_buffered}  lost {s.episodes_lost}")
+    if s.rejected_by_reason:
+        print("rejected: " + ", ".join(f"{k} {v}" for k, v in sorted(s.rejected_by_reason.items())))
+    for pid in sorted(s.policy_return):
+        print(f"  {pid:<20} return {s.policy_return[pid]:8.2f}  "
+              f"success {100 * s.policy_success.get(pid, 0.0):5.1f}%")
+    print(f"scene workers (target {s.target_scenes}):")
+    for w in sorted(s.workers, key=lambda w: w.worker_id):
+        print(f"  {w.worker_id:<12} episodes {w.episodes:>7}  restarts {w.restarts}  "
+              f"seen {w.last_seen_seconds_ago:.1f}s ago")
+    return 0
+
+
+def cmd_scale(args: argparse.Namespace) -> int:
+    client = _client(args.run)
+    reply = _rpc(lambda: client.scale(args.scenes))
+    print(f"scene workers: target {reply.target_scenes} (the driver starts or stops them)")
+    return 0
 
 
 def load_config(args: argparse.Namespace) -> TrainConfig:
@@ -192,6 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "train":
             return cmd_train(args)
+        if args.command == "status":
+            return cmd_status(args)
+        if args.command == "scale":
+            return cmd_scale(args)
     except ConfigError as err:
         print(f"mpo {args.command}: error: {err}", file=sys.stderr)
         return 2

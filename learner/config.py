@@ -26,7 +26,7 @@ class ConfigError(ValueError):
 
 @dataclass
 class PPOConfig:
-    lr: float = 3e-4  # Adam learning rate, actor and critic
+    lr: float = 1e-3  # Adam learning rate, actor and critic
     lr_schedule: str = "linear"  # "constant" or "linear" (annealed to 0 over the budget)
     gamma: float = 0.99  # discount
     gae_lambda: float = 0.95  # GAE lambda; 1.0 is the paper's Eq. 6 (Monte-Carlo return - V)
@@ -35,7 +35,7 @@ class PPOConfig:
         None  # clip range; None: 0.2 (ratio) or 0.05 (difference, the authors')
     )
     epochs: int = 5  # passes over the round's data per update
-    minibatch_size: int = 512  # transitions per gradient step
+    minibatch_size: int = 256  # transitions per gradient step
     vf_coef: float = 0.5  # value loss weight
     ent_coef: float = 0.0  # entropy bonus weight
     max_grad_norm: float = 0.5  # global gradient-norm clip
@@ -150,9 +150,9 @@ class TrainConfig:
     env_config: dict = field(default_factory=dict)  # keyword overrides of the env's config
     algo: str = "mpo"  # "mpo" (Sec. 4), "ippo" (the PPO baseline), "maddpg"
     scenes: int = 4  # M parallel scenes (Sec. 4.1)
-    steps: int = 200_000  # budget: env steps over all scenes
+    steps: int = 1_000_000  # budget: env steps over all scenes
     seed: int = 0
-    steps_per_round: int = 8_192  # env steps of complete episodes between updates
+    steps_per_round: int = 4_096  # env steps of complete episodes between updates
     policy_mapping: str = "auto"  # "auto", "kind", "team_kind" or "agent" (learner.mapping)
     population: int = 1  # policies per kind (or kind and team), different initial weights
     max_policy_lag: int = 1  # episodes acted by older weights than this are not trained on

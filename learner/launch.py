@@ -25,6 +25,7 @@ from learner.trainer import build_problem, format_summary, progress_text
 from scene_workers.actor import SceneWorkerActor
 
 TOKEN_FILE = "token"
+ADDRESS_FILE = "learner_address"  # host:port of the running learner, for mpo status / scale
 UNTRAINED = "eval_untrained.json"  # the start-of-run evaluation, kept for --resume
 
 
@@ -83,7 +84,9 @@ class Job:
             .remote(cfg.to_dict(), str(out.resolve()), self.token, resume, device)
         )
         self.address = ray.get(self.learner.address.remote())
+        atomic_write_bytes(out / ADDRESS_FILE, self.address.encode())
         self.workers: dict[int, Any] = {}
+        self.removed: dict[str, dict[str, Any] | None] = {}  # stats of workers scaled away
         self.scale(cfg.scenes)
 
     def start_worker(self, scene_id: int):
@@ -112,7 +115,7 @@ class Job:
                 self.workers[scene_id] = self.start_worker(scene_id)
         for scene_id in sorted(self.workers, reverse=True):
             if scene_id >= scenes:
-                self.stop_worker(scene_id)
+                self.removed[f"scene-{scene_id}"] = self.stop_worker(scene_id)
         ray.get(self.learner.set_target_scenes.remote(scenes))
 
     def stop_worker(self, scene_id: int, timeout: float = 60.0) -> dict[str, Any] | None:
@@ -166,7 +169,8 @@ class Job:
             ray.kill(handle, no_restart=True)
         ray.kill(self.learner, no_restart=True)
         self.workers = {}
-        return {"status": status, "workers": worker_stats, "version": version, "weights": weights}
+        return {"status": status, "workers": worker_stats, "removed": self.removed,
+                "version": version, "weights": weights}
 
 
 def launch(

@@ -65,7 +65,7 @@ def _metrics_text() -> str:
         return resp.read().decode()
 
 
-def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path):
+def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path, capsys):
     cfg = toy_cfg(steps=40_000, steps_per_round=500)
     job = Job(cfg, tmp_path / "run", resume=False)
     try:
@@ -91,12 +91,27 @@ def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path):
             assert time.monotonic() < deadline, "mpo_ metrics never reached the endpoint"
             time.sleep(2)
             text = _metrics_text()
+        # mpo status reads the live state through the run directory's address and token
+        from learner.cli import main
+        from learner.client import LearnerClient
+
+        assert main(["status", "--run", str(tmp_path / "run")]) == 0
+        shown = capsys.readouterr().out
+        assert "scene-0" in shown and "scene-1" in shown and "restarts 1" in shown
+        # scale down to one worker while training: scene-1 finishes its episode and leaves
+        client = LearnerClient(job.address, job.token)
+        assert client.scale(1).target_scenes == 1
+        client.close()
         final = job.wait(progress=False)
     finally:
         end = job.shutdown()
     print(f"scene worker restart (kill to first episode): {restart_seconds:.1f}s")
     status = end["status"]
     assert final["done"] and status["trained_env_steps"] >= 40_000
+    assert status["target_scenes"] == 1 and sorted(end["workers"]) == ["scene-0"]
+    removed = end["removed"]["scene-1"]
+    assert removed is not None and removed["error"] is None and removed["done"]
+    assert removed["pushed"] == removed["episodes"]  # it finished and pushed every episode
     assert status["episodes_lost"] == 1
     for name in (
         "ray_mpo_env_steps",
