@@ -72,7 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         help="M parallel scenes (default: 4 serial, the CPU count distributed)",
     )
-    train.add_argument("--steps", type=_positive_int, help="budget in env steps (default 1,000,000)")
+    train.add_argument(
+        "--steps", type=_positive_int, help="budget in env steps (default 1,000,000)"
+    )
     train.add_argument("--seed", type=_non_negative_int, help="run seed (default 0)")
     train.add_argument("--out", type=Path, help="run directory (default runs/<env>-<algo>-s<seed>)")
     train.add_argument("--config", type=Path, help="YAML file of TrainConfig settings")
@@ -104,7 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     status.add_argument("--json", action="store_true", help="print the status as JSON")
     scale = sub.add_parser("scale", help="add or remove scene workers of a running run")
     scale.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
-    scale.add_argument("--scenes", type=_non_negative_int, required=True, help="wanted scene workers")
+    scale.add_argument(
+        "--scenes", type=_non_negative_int, required=True, help="wanted scene workers"
+    )
     return parser
 
 
@@ -123,8 +127,9 @@ def _rpc(call):
     try:
         return call()
     except grpc.RpcError as err:
-        raise ConfigError(f"--run: the learner did not answer ({err.code().name}: "
-                          f"{err.details()})") from None
+        raise ConfigError(
+            f"--run: the learner did not answer ({err.code().name}: {err.details()})"
+        ) from None
 
 
 def cmd_status(args: argparse.Namespace) -> int:
@@ -137,21 +142,29 @@ def cmd_status(args: argparse.Namespace) -> int:
 
         print(json.dumps(MessageToDict(s, preserving_proto_field_name=True), indent=2))
         return 0
-    print(f"version {s.version}  trained {s.trained_env_steps:,}/{s.budget:,} env steps  "
-          f"{s.steps_per_second:,.0f} steps/s  lag {s.mean_policy_lag:.2f}  "
-          f"{'done' if s.done else 'running'}")
-    print(f"episodes: received {s.episodes_received}  trained {s.episodes_trained}  "
-          f"stale {s.episodes_stale}  rejected {s.episodes_rejected}  "
-          f"buffered {s.episodes_buffered}  lost {s.episodes_lost}")
+    print(
+        f"version {s.version}  trained {s.trained_env_steps:,}/{s.budget:,} env steps  "
+        f"{s.steps_per_second:,.0f} steps/s  lag {s.mean_policy_lag:.2f}  "
+        f"{'done' if s.done else 'running'}"
+    )
+    print(
+        f"episodes: received {s.episodes_received}  trained {s.episodes_trained}  "
+        f"stale {s.episodes_stale}  rejected {s.episodes_rejected}  "
+        f"buffered {s.episodes_buffered}  lost {s.episodes_lost}"
+    )
     if s.rejected_by_reason:
         print("rejected: " + ", ".join(f"{k} {v}" for k, v in sorted(s.rejected_by_reason.items())))
     for pid in sorted(s.policy_return):
-        print(f"  {pid:<20} return {s.policy_return[pid]:8.2f}  "
-              f"success {100 * s.policy_success.get(pid, 0.0):5.1f}%")
+        print(
+            f"  {pid:<20} return {s.policy_return[pid]:8.2f}  "
+            f"success {100 * s.policy_success.get(pid, 0.0):5.1f}%"
+        )
     print(f"scene workers (target {s.target_scenes}):")
     for w in sorted(s.workers, key=lambda w: w.worker_id):
-        print(f"  {w.worker_id:<12} episodes {w.episodes:>7}  restarts {w.restarts}  "
-              f"seen {w.last_seen_seconds_ago:.1f}s ago")
+        print(
+            f"  {w.worker_id:<12} episodes {w.episodes:>7}  restarts {w.restarts}  "
+            f"seen {w.last_seen_seconds_ago:.1f}s ago"
+        )
     return 0
 
 

@@ -3,8 +3,9 @@ counts, the training loop, the weights it publishes, its checkpoints.
 
 Every episode a worker sends ends in exactly one of: trained, stale (acted by
 weights older than ``max_policy_lag`` versions when its round was trained),
-rejected (at the door), duplicate (re-sent after a network drop), or still
-buffered when the run ends. ``status()["episodes_received"]`` is their sum.
+rejected (at the door), duplicate (re-sent after a network drop), overflow
+(the buffer was full), or still buffered when the run ends.
+``status()["episodes_received"]`` is their sum.
 
 Collection and learning overlap: while ``update`` runs, new episodes go into a
 fresh buffer and workers keep acting with the previous version.
@@ -43,10 +44,6 @@ class NoMetrics:
 
     def update(self, row: dict[str, Any], status: dict[str, Any]) -> None:
         pass
-
-
-class BufferFull(Exception):
-    """The buffer stayed full for the whole wait: the pusher must slow down."""
 
 
 class _Worker:
@@ -100,11 +97,14 @@ class LearnerCore:
         self._publish()
 
     # -- the door -------------------------------------------------------------
-    def ingest(
-        self, ep: Episode, incarnation: str = "", episode_index: int = -1, wait: float = 30.0
-    ) -> str:
-        """Take one decoded episode: ``"accepted"``, ``"stale"`` or ``"duplicate"``.
-        Raises ``Rejected`` (counted) or ``BufferFull`` after ``wait`` seconds."""
+    def ingest(self, ep: Episode, incarnation: str = "", episode_index: int = -1) -> str:
+        """Take one decoded episode: ``"accepted"``, ``"stale"``, ``"duplicate"`` or
+        ``"overflow"``. Raises ``Rejected`` (counted).
+
+        A full buffer refuses at once (``"overflow"``) rather than making the pusher wait:
+        an episode that waited would be trained two versions after the one that acted it,
+        i.e. stale. ``buffer_full`` tells the weights streams, whose workers then pause
+        until the next version is out."""
         with self._lock:
             try:
                 validate_episode(
@@ -122,12 +122,6 @@ class LearnerCore:
                 self.counts["duplicate"] += 1
                 self.counts["received"] += 1
                 return "duplicate"
-            deadline = time.monotonic() + wait
-            while self._buffer_steps >= self._max_buffer_steps and not self.done:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise BufferFull(f"buffer full ({self._buffer_steps} steps)")
-                self._changed.wait(left)
             self.counts["received"] += 1
             if episode_index >= 0:
                 worker.next_index = max(worker.next_index, episode_index + 1)
@@ -137,6 +131,10 @@ class LearnerCore:
             if self._too_stale(ep):
                 self.counts["stale"] += 1
                 return "stale"
+            if self._buffer_steps >= self._max_buffer_steps:
+                self.counts["overflow"] += 1
+                self._changed.notify_all()  # weights streams tell their workers to pause
+                return "overflow"
             self._buffer.append(ep)
             self._buffer_steps += steps
             self.env_steps += steps
@@ -191,8 +189,9 @@ class LearnerCore:
         self._buffer = keep
 
     def take_round(self, timeout: float | None = None) -> list[Episode] | None:
-        """Wait until the buffer holds a round of fresh episodes; take the oldest episodes
-        that make one round (at least ``steps_per_round`` env steps), first in first out."""
+        """Wait until the buffer holds a round of fresh episodes (``steps_per_round`` env
+        steps); take them all (at most ``buffer_rounds`` rounds). Leaving some behind would
+        only make them stale by the next round."""
         deadline = None if timeout is None else time.monotonic() + timeout
         need = self.cfg.steps_per_round
         with self._lock:
@@ -204,13 +203,8 @@ class LearnerCore:
                 self._drop_stale()
                 if self._buffer_steps >= need:
                     break
-            episodes, steps = [], 0
-            while self._buffer and steps < need:
-                ep = self._buffer.popleft()
-                episodes.append(ep)
-                steps += ep.num_steps
-                self.lags.append(self._lag(ep))
-            self._buffer_steps -= steps
+            episodes, self._buffer, self._buffer_steps = list(self._buffer), deque(), 0
+            self.lags.extend(self._lag(ep) for ep in episodes)
             self._changed.notify_all()
             return episodes
 
@@ -277,13 +271,25 @@ class LearnerCore:
         with self._lock:
             return self._weights
 
-    def wait_weights(self, have_version: int, timeout: float) -> tuple[int, bytes, bool]:
-        """The published weights once newer than ``have_version`` (or the run is done)."""
+    @property
+    def buffer_full(self) -> bool:
+        return self._buffer_steps >= self._max_buffer_steps
+
+    def wait_weights(
+        self, have_version: int, timeout: float, full_told: bool = True
+    ) -> tuple[int, bytes, bool, bool]:
+        """``(version, bytes, done, buffer_full)`` once the published weights are newer than
+        ``have_version``, the run is done, or (unless ``full_told``) the buffer is full."""
         with self._lock:
             self._changed.wait_for(
-                lambda: self._weights[0] > have_version or self._weights[2], timeout
+                lambda: (
+                    self._weights[0] > have_version
+                    or self._weights[2]
+                    or (not full_told and self.buffer_full)
+                ),
+                timeout,
             )
-            return self._weights
+            return (*self._weights, self.buffer_full)
 
     # -- checkpoints ----------------------------------------------------------
     def state(self) -> dict[str, Any]:
@@ -336,6 +342,7 @@ class LearnerCore:
                 "episodes_stale": self.counts["stale"],
                 "episodes_rejected": self.counts["rejected"],
                 "episodes_duplicate": self.counts["duplicate"],
+                "episodes_overflow": self.counts["overflow"],
                 "episodes_buffered": len(self._buffer),
                 "episodes_lost": self.counts["lost"],
                 "rejected_by_reason": dict(self.rejected_by_reason),

@@ -169,8 +169,13 @@ class Job:
             ray.kill(handle, no_restart=True)
         ray.kill(self.learner, no_restart=True)
         self.workers = {}
-        return {"status": status, "workers": worker_stats, "removed": self.removed,
-                "version": version, "weights": weights}
+        return {
+            "status": status,
+            "workers": worker_stats,
+            "removed": self.removed,
+            "version": version,
+            "weights": weights,
+        }
 
 
 def launch(

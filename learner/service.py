@@ -13,7 +13,7 @@ from concurrent import futures
 
 import grpc
 
-from learner.core import BufferFull, LearnerCore
+from learner.core import LearnerCore
 from learner.validate import Rejected
 from learner.wire import WireError, decode_episode
 from protos import mpo_pb2 as pb
@@ -54,7 +54,7 @@ class LearnerServicer:
         self.on_scale = on_scale
 
     def PushEpisodes(self, request_iterator, context):
-        accepted = stale = 0
+        accepted = stale = overflow = 0
         for msg in request_iterator:
             if msg.ByteSize() > self.max_episode_bytes:
                 self.core.count_reject("too_large")
@@ -72,22 +72,25 @@ class LearnerServicer:
                 result = self.core.ingest(ep, msg.incarnation, msg.episode_index)
             except Rejected as err:
                 context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
-            except BufferFull as err:
-                context.abort(grpc.StatusCode.RESOURCE_EXHAUSTED, f"buffer_full: {err}")
             accepted += result == "accepted"
             stale += result == "stale"
-        return pb.PushSummary(accepted=accepted, stale=stale)
+            overflow += result == "overflow"
+        return pb.PushSummary(accepted=accepted, stale=stale, overflow=overflow)
 
     def StreamWeights(self, request, context):
-        """Yields serialised ``Weights`` (bytes): the current version, then each new one."""
-        have = request.have_version
+        """Yields serialised ``Weights`` (bytes): the current version, then each new one, and
+        a ``buffer_full`` notice (no actors) once per version when the buffer fills."""
+        have, full_told = request.have_version, True
         while context.is_active():
-            version, data, done = self.core.wait_weights(have, timeout=1.0)
+            version, data, done, full = self.core.wait_weights(have, 1.0, full_told)
             if version > have or done:
                 yield data
-                have = version
+                have, full_told = version, False
                 if done:
                     return
+            elif full and not full_told:
+                yield pb.Weights(version=version, buffer_full=True).SerializeToString()
+                full_told = True
 
     def GetStatus(self, request, context):
         return status_message(self.core.status())

@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x10protos/mpo.proto\x12\x06mpo.v1\"4\n\x06Tensor\x12\r\n\x05\x64type\x18\x01 \x01(\t\x12\r\n\x05shape\x18\x02 \x03(\x03\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"\xdc\x02\n\x0f\x41gentTrajectory\x12\r\n\x05\x61gent\x18\x01 \x01(\t\x12\x11\n\tpolicy_id\x18\x02 \x01(\t\x12\x0f\n\x07version\x18\x03 \x01(\x03\x12\x1b\n\x03obs\x18\x04 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07\x61\x63tions\x18\x05 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1c\n\x04logp\x18\x06 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07rewards\x18\x07 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\"\n\nterminated\x18\x08 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12!\n\ttruncated\x18\t \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07success\x18\n \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12 \n\x08last_obs\x18\x0b \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x0f\n\x07outcome\x18\x0c \x01(\t\"\x89\x01\n\x07\x45pisode\x12\x10\n\x08scene_id\x18\x01 \x01(\x03\x12\x11\n\tworker_id\x18\x02 \x01(\t\x12\x13\n\x0bincarnation\x18\x03 \x01(\t\x12\x15\n\repisode_index\x18\x04 \x01(\x03\x12-\n\x0ctrajectories\x18\x05 \x03(\x0b\x32\x17.mpo.v1.AgentTrajectory\".\n\x0bPushSummary\x12\x10\n\x08\x61\x63\x63\x65pted\x18\x01 \x01(\x03\x12\r\n\x05stale\x18\x02 \x01(\x03\"\xa0\x01\n\x0c\x41\x63torWeights\x12\x11\n\tpolicy_id\x18\x01 \x01(\t\x12\x0c\n\x04head\x18\x02 \x01(\t\x12\x30\n\x06\x61rrays\x18\x03 \x03(\x0b\x32 .mpo.v1.ActorWeights.ArraysEntry\x1a=\n\x0b\x41rraysEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\x1d\n\x05value\x18\x02 \x01(\x0b\x32\x0e.mpo.v1.Tensor:\x02\x38\x01\"N\n\x07Weights\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12$\n\x06\x61\x63tors\x18\x02 \x03(\x0b\x32\x14.mpo.v1.ActorWeights\x12\x0c\n\x04\x64one\x18\x03 \x01(\x08\"9\n\x0eWeightsRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0chave_version\x18\x02 \x01(\x03\"\x0f\n\rStatusRequest\"\x80\x01\n\x0cWorkerStatus\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x10\n\x08\x65pisodes\x18\x02 \x01(\x03\x12\x1a\n\x12next_episode_index\x18\x03 \x01(\x03\x12\x10\n\x08restarts\x18\x04 \x01(\x03\x12\x1d\n\x15last_seen_seconds_ago\x18\x05 \x01(\x01\"\xdb\x05\n\x06Status\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12\x11\n\tenv_steps\x18\x02 \x01(\x03\x12\x19\n\x11trained_env_steps\x18\x03 \x01(\x03\x12\x0e\n\x06\x62udget\x18\x04 \x01(\x03\x12\x19\n\x11\x65pisodes_received\x18\x05 \x01(\x03\x12\x18\n\x10\x65pisodes_trained\x18\x06 \x01(\x03\x12\x16\n\x0e\x65pisodes_stale\x18\x07 \x01(\x03\x12\x19\n\x11\x65pisodes_rejected\x18\x08 \x01(\x03\x12\x19\n\x11\x65pisodes_buffered\x18\t \x01(\x03\x12\x15\n\repisodes_lost\x18\n \x01(\x03\x12@\n\x12rejected_by_reason\x18\x0b \x03(\x0b\x32$.mpo.v1.Status.RejectedByReasonEntry\x12\x18\n\x10steps_per_second\x18\x0c \x01(\x01\x12%\n\x07workers\x18\r \x03(\x0b\x32\x14.mpo.v1.WorkerStatus\x12\x0c\n\x04\x64one\x18\x0e \x01(\x08\x12\x0f\n\x07run_dir\x18\x0f \x01(\t\x12\x37\n\rpolicy_return\x18\x10 \x03(\x0b\x32 .mpo.v1.Status.PolicyReturnEntry\x12\x39\n\x0epolicy_success\x18\x11 \x03(\x0b\x32!.mpo.v1.Status.PolicySuccessEntry\x12\x17\n\x0fmean_policy_lag\x18\x12 \x01(\x01\x12\x15\n\rtarget_scenes\x18\x13 \x01(\x05\x1a\x37\n\x15RejectedByReasonEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x03:\x02\x38\x01\x1a\x33\n\x11PolicyReturnEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a\x34\n\x12PolicySuccessEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\"\x1e\n\x0cScaleRequest\x12\x0e\n\x06scenes\x18\x01 \x01(\x05\"#\n\nScaleReply\x12\x15\n\rtarget_scenes\x18\x01 \x01(\x05\"\x13\n\x11\x43heckpointRequest\"0\n\x0f\x43heckpointReply\x12\x0c\n\x04path\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\x03\x32\xa6\x02\n\x07Learner\x12\x36\n\x0cPushEpisodes\x12\x0f.mpo.v1.Episode\x1a\x13.mpo.v1.PushSummary(\x01\x12:\n\rStreamWeights\x12\x16.mpo.v1.WeightsRequest\x1a\x0f.mpo.v1.Weights0\x01\x12\x32\n\tGetStatus\x12\x15.mpo.v1.StatusRequest\x1a\x0e.mpo.v1.Status\x12\x31\n\x05Scale\x12\x14.mpo.v1.ScaleRequest\x1a\x12.mpo.v1.ScaleReply\x12@\n\nCheckpoint\x12\x19.mpo.v1.CheckpointRequest\x1a\x17.mpo.v1.CheckpointReplyb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x10protos/mpo.proto\x12\x06mpo.v1\"4\n\x06Tensor\x12\r\n\x05\x64type\x18\x01 \x01(\t\x12\r\n\x05shape\x18\x02 \x03(\x03\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"\xdc\x02\n\x0f\x41gentTrajectory\x12\r\n\x05\x61gent\x18\x01 \x01(\t\x12\x11\n\tpolicy_id\x18\x02 \x01(\t\x12\x0f\n\x07version\x18\x03 \x01(\x03\x12\x1b\n\x03obs\x18\x04 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07\x61\x63tions\x18\x05 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1c\n\x04logp\x18\x06 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07rewards\x18\x07 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\"\n\nterminated\x18\x08 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12!\n\ttruncated\x18\t \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07success\x18\n \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12 \n\x08last_obs\x18\x0b \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x0f\n\x07outcome\x18\x0c \x01(\t\"\x89\x01\n\x07\x45pisode\x12\x10\n\x08scene_id\x18\x01 \x01(\x03\x12\x11\n\tworker_id\x18\x02 \x01(\t\x12\x13\n\x0bincarnation\x18\x03 \x01(\t\x12\x15\n\repisode_index\x18\x04 \x01(\x03\x12-\n\x0ctrajectories\x18\x05 \x03(\x0b\x32\x17.mpo.v1.AgentTrajectory\"@\n\x0bPushSummary\x12\x10\n\x08\x61\x63\x63\x65pted\x18\x01 \x01(\x03\x12\r\n\x05stale\x18\x02 \x01(\x03\x12\x10\n\x08overflow\x18\x03 \x01(\x03\"\xa0\x01\n\x0c\x41\x63torWeights\x12\x11\n\tpolicy_id\x18\x01 \x01(\t\x12\x0c\n\x04head\x18\x02 \x01(\t\x12\x30\n\x06\x61rrays\x18\x03 \x03(\x0b\x32 .mpo.v1.ActorWeights.ArraysEntry\x1a=\n\x0b\x41rraysEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\x1d\n\x05value\x18\x02 \x01(\x0b\x32\x0e.mpo.v1.Tensor:\x02\x38\x01\"c\n\x07Weights\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12$\n\x06\x61\x63tors\x18\x02 \x03(\x0b\x32\x14.mpo.v1.ActorWeights\x12\x0c\n\x04\x64one\x18\x03 \x01(\x08\x12\x13\n\x0b\x62uffer_full\x18\x04 \x01(\x08\"9\n\x0eWeightsRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0chave_version\x18\x02 \x01(\x03\"\x0f\n\rStatusRequest\"\x80\x01\n\x0cWorkerStatus\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x10\n\x08\x65pisodes\x18\x02 \x01(\x03\x12\x1a\n\x12next_episode_index\x18\x03 \x01(\x03\x12\x10\n\x08restarts\x18\x04 \x01(\x03\x12\x1d\n\x15last_seen_seconds_ago\x18\x05 \x01(\x01\"\xdb\x05\n\x06Status\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12\x11\n\tenv_steps\x18\x02 \x01(\x03\x12\x19\n\x11trained_env_steps\x18\x03 \x01(\x03\x12\x0e\n\x06\x62udget\x18\x04 \x01(\x03\x12\x19\n\x11\x65pisodes_received\x18\x05 \x01(\x03\x12\x18\n\x10\x65pisodes_trained\x18\x06 \x01(\x03\x12\x16\n\x0e\x65pisodes_stale\x18\x07 \x01(\x03\x12\x19\n\x11\x65pisodes_rejected\x18\x08 \x01(\x03\x12\x19\n\x11\x65pisodes_buffered\x18\t \x01(\x03\x12\x15\n\repisodes_lost\x18\n \x01(\x03\x12@\n\x12rejected_by_reason\x18\x0b \x03(\x0b\x32$.mpo.v1.Status.RejectedByReasonEntry\x12\x18\n\x10steps_per_second\x18\x0c \x01(\x01\x12%\n\x07workers\x18\r \x03(\x0b\x32\x14.mpo.v1.WorkerStatus\x12\x0c\n\x04\x64one\x18\x0e \x01(\x08\x12\x0f\n\x07run_dir\x18\x0f \x01(\t\x12\x37\n\rpolicy_return\x18\x10 \x03(\x0b\x32 .mpo.v1.Status.PolicyReturnEntry\x12\x39\n\x0epolicy_success\x18\x11 \x03(\x0b\x32!.mpo.v1.Status.PolicySuccessEntry\x12\x17\n\x0fmean_policy_lag\x18\x12 \x01(\x01\x12\x15\n\rtarget_scenes\x18\x13 \x01(\x05\x1a\x37\n\x15RejectedByReasonEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x03:\x02\x38\x01\x1a\x33\n\x11PolicyReturnEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a\x34\n\x12PolicySuccessEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\"\x1e\n\x0cScaleRequest\x12\x0e\n\x06scenes\x18\x01 \x01(\x05\"#\n\nScaleReply\x12\x15\n\rtarget_scenes\x18\x01 \x01(\x05\"\x13\n\x11\x43heckpointRequest\"0\n\x0f\x43heckpointReply\x12\x0c\n\x04path\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\x03\x32\xa6\x02\n\x07Learner\x12\x36\n\x0cPushEpisodes\x12\x0f.mpo.v1.Episode\x1a\x13.mpo.v1.PushSummary(\x01\x12:\n\rStreamWeights\x12\x16.mpo.v1.WeightsRequest\x1a\x0f.mpo.v1.Weights0\x01\x12\x32\n\tGetStatus\x12\x15.mpo.v1.StatusRequest\x1a\x0e.mpo.v1.Status\x12\x31\n\x05Scale\x12\x14.mpo.v1.ScaleRequest\x1a\x12.mpo.v1.ScaleReply\x12@\n\nCheckpoint\x12\x19.mpo.v1.CheckpointRequest\x1a\x17.mpo.v1.CheckpointReplyb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -46,35 +46,35 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_EPISODE']._serialized_start=434
   _globals['_EPISODE']._serialized_end=571
   _globals['_PUSHSUMMARY']._serialized_start=573
-  _globals['_PUSHSUMMARY']._serialized_end=619
-  _globals['_ACTORWEIGHTS']._serialized_start=622
-  _globals['_ACTORWEIGHTS']._serialized_end=782
-  _globals['_ACTORWEIGHTS_ARRAYSENTRY']._serialized_start=721
-  _globals['_ACTORWEIGHTS_ARRAYSENTRY']._serialized_end=782
-  _globals['_WEIGHTS']._serialized_start=784
-  _globals['_WEIGHTS']._serialized_end=862
-  _globals['_WEIGHTSREQUEST']._serialized_start=864
-  _globals['_WEIGHTSREQUEST']._serialized_end=921
-  _globals['_STATUSREQUEST']._serialized_start=923
-  _globals['_STATUSREQUEST']._serialized_end=938
-  _globals['_WORKERSTATUS']._serialized_start=941
-  _globals['_WORKERSTATUS']._serialized_end=1069
-  _globals['_STATUS']._serialized_start=1072
-  _globals['_STATUS']._serialized_end=1803
-  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_start=1641
-  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_end=1696
-  _globals['_STATUS_POLICYRETURNENTRY']._serialized_start=1698
-  _globals['_STATUS_POLICYRETURNENTRY']._serialized_end=1749
-  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_start=1751
-  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_end=1803
-  _globals['_SCALEREQUEST']._serialized_start=1805
-  _globals['_SCALEREQUEST']._serialized_end=1835
-  _globals['_SCALEREPLY']._serialized_start=1837
-  _globals['_SCALEREPLY']._serialized_end=1872
-  _globals['_CHECKPOINTREQUEST']._serialized_start=1874
-  _globals['_CHECKPOINTREQUEST']._serialized_end=1893
-  _globals['_CHECKPOINTREPLY']._serialized_start=1895
-  _globals['_CHECKPOINTREPLY']._serialized_end=1943
-  _globals['_LEARNER']._serialized_start=1946
-  _globals['_LEARNER']._serialized_end=2240
+  _globals['_PUSHSUMMARY']._serialized_end=637
+  _globals['_ACTORWEIGHTS']._serialized_start=640
+  _globals['_ACTORWEIGHTS']._serialized_end=800
+  _globals['_ACTORWEIGHTS_ARRAYSENTRY']._serialized_start=739
+  _globals['_ACTORWEIGHTS_ARRAYSENTRY']._serialized_end=800
+  _globals['_WEIGHTS']._serialized_start=802
+  _globals['_WEIGHTS']._serialized_end=901
+  _globals['_WEIGHTSREQUEST']._serialized_start=903
+  _globals['_WEIGHTSREQUEST']._serialized_end=960
+  _globals['_STATUSREQUEST']._serialized_start=962
+  _globals['_STATUSREQUEST']._serialized_end=977
+  _globals['_WORKERSTATUS']._serialized_start=980
+  _globals['_WORKERSTATUS']._serialized_end=1108
+  _globals['_STATUS']._serialized_start=1111
+  _globals['_STATUS']._serialized_end=1842
+  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_start=1680
+  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_end=1735
+  _globals['_STATUS_POLICYRETURNENTRY']._serialized_start=1737
+  _globals['_STATUS_POLICYRETURNENTRY']._serialized_end=1788
+  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_start=1790
+  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_end=1842
+  _globals['_SCALEREQUEST']._serialized_start=1844
+  _globals['_SCALEREQUEST']._serialized_end=1874
+  _globals['_SCALEREPLY']._serialized_start=1876
+  _globals['_SCALEREPLY']._serialized_end=1911
+  _globals['_CHECKPOINTREQUEST']._serialized_start=1913
+  _globals['_CHECKPOINTREQUEST']._serialized_end=1932
+  _globals['_CHECKPOINTREPLY']._serialized_start=1934
+  _globals['_CHECKPOINTREPLY']._serialized_end=1982
+  _globals['_LEARNER']._serialized_start=1985
+  _globals['_LEARNER']._serialized_end=2279
 # @@protoc_insertion_point(module_scope)

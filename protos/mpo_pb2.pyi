@@ -59,12 +59,14 @@ class Episode(_message.Message):
     def __init__(self, scene_id: _Optional[int] = ..., worker_id: _Optional[str] = ..., incarnation: _Optional[str] = ..., episode_index: _Optional[int] = ..., trajectories: _Optional[_Iterable[_Union[AgentTrajectory, _Mapping]]] = ...) -> None: ...
 
 class PushSummary(_message.Message):
-    __slots__ = ("accepted", "stale")
+    __slots__ = ("accepted", "stale", "overflow")
     ACCEPTED_FIELD_NUMBER: _ClassVar[int]
     STALE_FIELD_NUMBER: _ClassVar[int]
+    OVERFLOW_FIELD_NUMBER: _ClassVar[int]
     accepted: int
     stale: int
-    def __init__(self, accepted: _Optional[int] = ..., stale: _Optional[int] = ...) -> None: ...
+    overflow: int
+    def __init__(self, accepted: _Optional[int] = ..., stale: _Optional[int] = ..., overflow: _Optional[int] = ...) -> None: ...
 
 class ActorWeights(_message.Message):
     __slots__ = ("policy_id", "head", "arrays")
@@ -84,14 +86,16 @@ class ActorWeights(_message.Message):
     def __init__(self, policy_id: _Optional[str] = ..., head: _Optional[str] = ..., arrays: _Optional[_Mapping[str, Tensor]] = ...) -> None: ...
 
 class Weights(_message.Message):
-    __slots__ = ("version", "actors", "done")
+    __slots__ = ("version", "actors", "done", "buffer_full")
     VERSION_FIELD_NUMBER: _ClassVar[int]
     ACTORS_FIELD_NUMBER: _ClassVar[int]
     DONE_FIELD_NUMBER: _ClassVar[int]
+    BUFFER_FULL_FIELD_NUMBER: _ClassVar[int]
     version: int
     actors: _containers.RepeatedCompositeFieldContainer[ActorWeights]
     done: bool
-    def __init__(self, version: _Optional[int] = ..., actors: _Optional[_Iterable[_Union[ActorWeights, _Mapping]]] = ..., done: _Optional[bool] = ...) -> None: ...
+    buffer_full: bool
+    def __init__(self, version: _Optional[int] = ..., actors: _Optional[_Iterable[_Union[ActorWeights, _Mapping]]] = ..., done: _Optional[bool] = ..., buffer_full: _Optional[bool] = ...) -> None: ...
 
 class WeightsRequest(_message.Message):
     __slots__ = ("worker_id", "have_version")

@@ -80,6 +80,9 @@ class SceneClient:
         self._inflight: deque = deque(maxlen=resend)
         self._pending = None  # newest pb.Weights not yet applied
         self._lock = threading.Lock()
+        self._version_seen = threading.Condition(self._lock)
+        self._latest_version = -1
+        self._paused_at: int | None = None  # the buffer was full at this version: wait for more
         self._have_weights = threading.Event()
         self.connect_timeout = connect_timeout
         # episodes: played to the end; pushed: handed to a push stream (re-sends included);
@@ -89,10 +92,12 @@ class SceneClient:
             "env_steps": 0,
             "pushed": 0,
             "accepted": 0,
+            "overflow": 0,
             "stale": 0,
             "reconnects": 0,
             "refused": 0,
             "weights_versions": 0,
+            "pauses": 0,
         }
 
     # -- threads --------------------------------------------------------------
@@ -103,9 +108,19 @@ class SceneClient:
                 stream = self.client.weights(self.worker_id, have)
                 for msg in stream:
                     backoff.reset()
+                    if msg.buffer_full:
+                        # the learner has a full round: an episode played before its next
+                        # version would be stale, so the scene pauses until that version
+                        with self._lock:
+                            self._paused_at = msg.version
+                        self.stats["pauses"] += 1
+                        continue
                     with self._lock:
                         self._pending = msg
                     have = msg.version
+                    with self._lock:
+                        self._latest_version = msg.version
+                        self._version_seen.notify_all()
                     self.stats["weights_versions"] += 1
                     self._have_weights.set()
                     if msg.done:
@@ -142,6 +157,7 @@ class SceneClient:
                 summary = self.client.push(self._messages())
                 self.stats["accepted"] += summary.accepted
                 self.stats["stale"] += summary.stale
+                self.stats["overflow"] += summary.overflow
                 return  # the queue ended: all sent
             except grpc.RpcError as err:
                 code = err.code()
@@ -181,6 +197,16 @@ class SceneClient:
                 backoff.wait(self.stop_event)
         return 0
 
+    def _wait_if_paused(self) -> None:
+        with self._lock:
+            while (
+                self._paused_at is not None
+                and self._latest_version <= self._paused_at
+                and not (self.stop_event.is_set() or self.done.is_set() or self.finish.is_set())
+            ):
+                self._version_seen.wait(0.1)
+            self._paused_at = None
+
     def _apply_weights(self) -> None:
         with self._lock:
             msg, self._pending = self._pending, None
@@ -202,6 +228,7 @@ class SceneClient:
                 break
         try:
             while not (self.done.is_set() or self.stop_event.is_set() or self.finish.is_set()):
+                self._wait_if_paused()
                 self._apply_weights()
                 index = self.runner.episode_index
                 ep = self.runner.run_episode()

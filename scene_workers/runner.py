@@ -130,8 +130,17 @@ class SceneRunner:
             for agent in live:
                 info = infos.get(agent)
                 term, trunc = terms[agent], truncs[agent]
-                rec[agent].append((obs[agent], actions[agent], logps[agent], rewards[agent], term,
-                                   trunc, bool(info.get("success", False)) if info else False))
+                rec[agent].append(
+                    (
+                        obs[agent],
+                        actions[agent],
+                        logps[agent],
+                        rewards[agent],
+                        term,
+                        trunc,
+                        bool(info.get("success", False)) if info else False,
+                    )
+                )
                 if term or trunc:
                     last_obs[agent] = next_obs[agent]
                     outcome[agent] = str(info.get("outcome", "")) if info else ""

@@ -253,10 +253,20 @@ class USVDuelEnv(ParallelEnv):
         rvx, rvy = u1 - u0, v1 - v0
         d_pair = math.hypot(rx, ry)
         if d_pair <= self.config.obs_range:  # enemy, relative, in each boat's own frame
-            e0 = (1.0, (rx * c0 + ry * s0) * ps, (ry * c0 - rx * s0) * ps,
-                  (rvx * c0 + rvy * s0) * vs, (rvy * c0 - rvx * s0) * vs)
-            e1 = (1.0, -(rx * c1 + ry * s1) * ps, -(ry * c1 - rx * s1) * ps,
-                  -(rvx * c1 + rvy * s1) * vs, -(rvy * c1 - rvx * s1) * vs)
+            e0 = (
+                1.0,
+                (rx * c0 + ry * s0) * ps,
+                (ry * c0 - rx * s0) * ps,
+                (rvx * c0 + rvy * s0) * vs,
+                (rvy * c0 - rvx * s0) * vs,
+            )
+            e1 = (
+                1.0,
+                -(rx * c1 + ry * s1) * ps,
+                -(ry * c1 - rx * s1) * ps,
+                -(rvx * c1 + rvy * s1) * vs,
+                -(rvy * c1 - rvx * s1) * vs,
+            )
         else:
             e0 = e1 = _NO_ENEMY
         obs_a = np.array(

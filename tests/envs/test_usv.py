@@ -116,6 +116,7 @@ def test_observation_slots_match_the_state():
     env.data.qvel[:] = (1.0, -2.0, 0.0, 3.0, 0.5, 0.0)
     obs_a, obs_d, _ = env._observe()
     d_pair = math.hypot(15.0, 20.0)  # 25 m: visible
+
     def own_frame(x, y, yaw):  # world vector -> (forward, port) of a boat heading ``yaw``
         return (x * math.cos(yaw) + y * math.sin(yaw), y * math.cos(yaw) - x * math.sin(yaw))
 

@@ -46,4 +46,10 @@ def toy_episodes(core: LearnerCore, n: int, scene_id: int = 0, seed: int = 0):
     return [runner.run_episode() for _ in range(n)]
 
 
+def counts_add_up(status: dict) -> bool:
+    """Every received episode ended as exactly one of the learner's outcomes."""
+    parts = ("trained", "stale", "rejected", "duplicate", "overflow", "buffered")
+    return status["episodes_received"] == sum(status[f"episodes_{p}"] for p in parts)
+
+
 __all__ = ["np", "toy_cfg", "toy_core", "toy_episodes", "TOY"]

@@ -11,7 +11,7 @@ import pytest
 import ray
 
 from learner.launch import Job, launch
-from tests.runtime.helpers import toy_cfg
+from tests.runtime.helpers import counts_add_up, toy_cfg
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
@@ -19,13 +19,7 @@ pytestmark = [pytest.mark.ray, pytest.mark.slow]
 def _check_counts(status, workers):
     pushed = sum(w["pushed"] for w in workers.values())
     assert status["episodes_received"] == pushed
-    assert status["episodes_received"] == (
-        status["episodes_trained"]
-        + status["episodes_stale"]
-        + status["episodes_rejected"]
-        + status["episodes_duplicate"]
-        + status["episodes_buffered"]
-    )
+    assert counts_add_up(status)
 
 
 def test_short_run_counts_add_up(ray_session, tmp_path):
@@ -123,10 +117,4 @@ def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path, caps
     ):
         assert name in text, name
     # the killed incarnation's pushed count died with it: check the learner's own sum
-    assert status["episodes_received"] == (
-        status["episodes_trained"]
-        + status["episodes_stale"]
-        + status["episodes_rejected"]
-        + status["episodes_duplicate"]
-        + status["episodes_buffered"]
-    )
+    assert counts_add_up(status)

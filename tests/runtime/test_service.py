@@ -7,7 +7,7 @@ import pytest
 from learner.client import LearnerClient
 from learner.service import serve
 from learner.wire import decode_weights, encode_episode, to_tensor
-from tests.runtime.helpers import toy_core, toy_episodes
+from tests.runtime.helpers import counts_add_up, toy_core, toy_episodes
 
 TOKEN = "test-token"
 
@@ -179,22 +179,27 @@ def test_tls(tmp_path):
         server.stop(grace=0)
 
 
-def test_backpressure_and_one_round_at_a_time(tmp_path):
-    from learner.core import BufferFull
-
-    core = toy_core(tmp_path, steps_per_round=100, runtime={"buffer_rounds": 1.5})
+def test_full_buffer_refuses_at_once_and_a_round_takes_it_all(service):
+    core, client, _ = service
+    core._max_buffer_steps = 150  # 1.5 rounds of 100 steps
+    core.cfg.steps_per_round = 100
+    stream = client.weights("scene-0", -1)
+    assert next(stream).version == 0
     episodes = toy_episodes(core, 80)
-    taken = []
-    with pytest.raises(BufferFull):
-        for i, ep in enumerate(episodes):
-            core.ingest(ep, "inc", i, wait=0.2)
-            taken.append(ep)
-    steps = sum(ep.num_steps for ep in taken)
-    # pushes wait once the buffer holds 1.5 rounds (150 steps): it never grows past that
+    results = [core.ingest(ep, "inc", i) for i, ep in enumerate(episodes)]
+    kept = [ep for ep, r in zip(episodes, results, strict=True) if r == "accepted"]
+    steps = sum(ep.num_steps for ep in kept)
+    # the buffer accepts until it holds 1.5 rounds (150 steps), then refuses: bounded
     assert 150 <= steps < 150 + max(ep.num_steps for ep in episodes)
+    assert results[: len(kept)] == ["accepted"] * len(kept)
+    assert set(results[len(kept) :]) == {"overflow"}
+    s = core.status()
+    assert s["episodes_overflow"] == 80 - len(kept) and counts_add_up(s)
+    notice = next(stream)  # the weights stream tells the worker to pause
+    assert notice.buffer_full and notice.version == 0 and len(notice.actors) == 0
     round_ = core.take_round(timeout=1)
-    # the oldest episodes, just enough for one round
-    assert [id(e) for e in round_] == [id(e) for e in taken[: len(round_)]]
-    assert sum(e.num_steps for e in round_) >= 100
-    assert sum(e.num_steps for e in round_[:-1]) < 100
-    assert core.status()["episodes_buffered"] == len(taken) - len(round_)
+    assert [id(e) for e in round_] == [id(e) for e in kept]  # the whole buffer, in order
+    assert core.status()["episodes_buffered"] == 0
+    more = toy_episodes(core, 1, seed=9)[0]
+    assert core.ingest(more, "inc", 80) == "accepted"  # room again
+    stream.cancel()
