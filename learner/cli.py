@@ -213,8 +213,14 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
 
 
 def default_out(cfg: TrainConfig) -> Path:
+    """``runs/<env>-<algo>-s<seed>``, or with ``-2``, ``-3``, ... if that one is taken."""
     name = cfg.env.replace(":", "-").replace("/", "-")
-    return Path("runs") / f"{name}-{cfg.algo}-s{cfg.seed}"
+    base = Path("runs") / f"{name}-{cfg.algo}-s{cfg.seed}"
+    out, n = base, 1
+    while out.exists():
+        n += 1
+        out = base.with_name(f"{base.name}-{n}")
+    return out
 
 
 def check_device(device: str, serial: bool) -> None:

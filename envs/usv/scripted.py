@@ -24,8 +24,8 @@ def world_frame(obs: np.ndarray) -> list[float]:
     o = obs.tolist()
     c, s = o[2], o[3]
 
-    def world(f: float, l: float) -> tuple[float, float]:
-        return f * c - l * s, f * s + l * c
+    def world(fwd: float, port: float) -> tuple[float, float]:
+        return fwd * c - port * s, fwd * s + port * c
 
     tx, ty = world(o[0], o[1])
     vx, vy = world(o[4], o[5])
