@@ -2,7 +2,7 @@
 the learned attacker against the scripted defender, the learned defender against the
 scripted attacker, and the scripted pair as the bar to beat.
 
-    python benchmarks/learn_usv.py                          # M = 4, 2M env steps, serial
+    python benchmarks/learn_usv.py                          # M = 4, 4M env steps, serial
     python benchmarks/learn_usv.py --steps 500000 --scripted-opponents 0.5 --out /tmp/l.json
 
 Prints a table and writes JSON (budget, wall-clock, the success rates with Wilson 95 %
@@ -40,7 +40,7 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2_000_000)
+    parser.add_argument("--steps", type=int, default=4_000_000)
     parser.add_argument("--scenes", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=1000)
@@ -64,7 +64,6 @@ def main() -> None:
             "seed": args.seed,
             "eval_episodes": 0,
             "scripted_opponents": args.scripted_opponents,
-            "steps_per_round": 16_384,
         }
     ).with_algo_defaults()
     start = time.perf_counter()
