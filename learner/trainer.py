@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
 import envs
@@ -262,6 +261,3 @@ def format_summary(summary: dict[str, Any]) -> str:
             cells.append(f"{100 * r['success_rate']:9.1f}%" if r else f"{'-':>10}")
         lines.append(f"{agent:<30}{''.join(cells)}")
     return "\n".join(lines)
-
-
-__all__ = ["SerialTrainer", "build_problem", "format_summary", "np"]

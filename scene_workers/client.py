@@ -257,7 +257,3 @@ class SceneClient:
     def stop(self) -> None:
         """Finish the current episode, push it and everything queued, then return."""
         self.finish.set()
-
-    def abort(self) -> None:
-        """Stop at once; the episode in progress is abandoned."""
-        self.stop_event.set()

@@ -2,7 +2,6 @@
 
 import functools
 
-import numpy as np
 import pytest
 
 import envs
@@ -87,6 +86,3 @@ def test_pool_config_errors(data, field):
     with pytest.raises(ConfigError) as err:
         TrainConfig.from_dict(data)
     assert str(err.value).startswith(field)
-
-
-__all__ = ["np"]

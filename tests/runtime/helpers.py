@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 import envs
 from learner.algo import make_algorithm
 from learner.config import TrainConfig
@@ -50,6 +48,3 @@ def counts_add_up(status: dict) -> bool:
     """Every received episode ended as exactly one of the learner's outcomes."""
     parts = ("trained", "stale", "rejected", "duplicate", "overflow", "buffered")
     return status["episodes_received"] == sum(status[f"episodes_{p}"] for p in parts)
-
-
-__all__ = ["np", "toy_cfg", "toy_core", "toy_episodes", "TOY"]
