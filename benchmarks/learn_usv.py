@@ -52,6 +52,9 @@ def main() -> None:
     )
     parser.add_argument("--algo", default="mpo")
     parser.add_argument("--run", type=Path, default=Path("runs/bench-learn-usv"))
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --run to the new --steps budget (its linear "
+                        "learning-rate schedule restarts from the fraction already done)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args()
 
@@ -67,9 +70,12 @@ def main() -> None:
         }
     ).with_algo_defaults()
     start = time.perf_counter()
-    trainer = SerialTrainer(cfg, args.run, progress=True)
+    trainer = SerialTrainer(cfg, args.run, resume=args.resume, progress=True)
+    before = trainer.wall
     trainer.train()
-    train_seconds = time.perf_counter() - start
+    train_seconds = trainer.wall
+    print(f"training wall-clock {train_seconds:.0f} s ({train_seconds - before:.0f} s this call, "
+          f"{time.perf_counter() - start:.0f} s with the evaluations)")
     mapping = trainer.problem.mapping
     learned = evaluate("usv", {}, mapping, trainer.algo.actor_weights(), args.episodes, args.seed)
     scripted = evaluate("usv", {}, mapping, None, args.episodes, args.seed)
