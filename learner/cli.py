@@ -261,7 +261,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
         )
     print(format_summary(summary))
-    print(f"run directory: {out}")
+    print(f"run directory: {out}  (learning curve: {out / 'learning_curve.png'})")
     return 0
 
 
