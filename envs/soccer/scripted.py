@@ -17,6 +17,7 @@ Both hold a little memory (where the ball was last seen), cleared by ``reset``;
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
@@ -61,7 +62,7 @@ def _nearest(rays: np.ndarray, tag: int) -> tuple[int, float] | None:
     return k, float(rays[k, DISTANCE])
 
 
-class _Scripted:
+class _Scripted(ABC):
     def __init__(self, ray_length: float = 20.0, epsilon: float = 0.0) -> None:
         if not ray_length > 0:
             raise ValueError(f"scripted soccer: ray_length must be > 0, got {ray_length!r}")
@@ -82,8 +83,9 @@ class _Scripted:
             return int(self._rng.integers(self.n_actions))
         return action
 
+    @abstractmethod
     def act(self, rays: np.ndarray) -> int:
-        raise NotImplementedError
+        """The player's action for these rays (its heuristic)."""
 
 
 class ScriptedStriker(_Scripted):
