@@ -105,18 +105,18 @@ class LearnerCore:
         an episode that waited would be trained two versions after the one that acted it,
         i.e. stale. ``buffer_full`` tells the weights streams, whose workers then pause
         until the next version is out."""
+        try:  # outside the lock: the checks read only the episode and the spaces
+            validate_episode(
+                ep,
+                self.problem.specs,
+                self.problem.mapping,
+                self.algo.version,
+                allow_scripted=self.cfg.scripted_opponents > 0,
+            )
+        except Rejected as err:
+            self.count_reject(err.reason)
+            raise
         with self._lock:
-            try:
-                validate_episode(
-                    ep,
-                    self.problem.specs,
-                    self.problem.mapping,
-                    self.algo.version,
-                    allow_scripted=self.cfg.scripted_opponents > 0,
-                )
-            except Rejected as err:
-                self._count_reject(err.reason)
-                raise
             worker = self._see_worker(ep.worker_id, incarnation)
             if 0 <= episode_index < worker.next_index and incarnation == worker.incarnation:
                 self.counts["duplicate"] += 1
