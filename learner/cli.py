@@ -21,24 +21,23 @@ import yaml
 from learner.config import ALGOS, ConfigError, TrainConfig, merge
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text.replace("_", ""))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
+def _int_at_least(minimum: int, wanted: str):
+    """An argparse type: an integer (``1_000`` allowed) of at least ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text.replace("_", ""))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {wanted}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected {wanted}, got {text!r}")
+        return value
+
+    return parse
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
+_positive_int = _int_at_least(1, "a positive integer")
+_non_negative_int = _int_at_least(0, "an integer >= 0")
 
 
 def _non_negative_float(text: str) -> float:
@@ -239,27 +238,19 @@ def cmd_train(args: argparse.Namespace) -> int:
     out = args.resume or args.out or default_out(cfg)
     if args.resume is None and (out / "checkpoints" / "latest.pt").exists():
         raise ConfigError(f"--out: {out} already holds a run; use --resume {out} or another --out")
+    common = {
+        "resume": args.resume is not None,
+        "device": args.device,
+        "progress": not args.no_progress,
+    }
     if args.serial:
         from learner.trainer import SerialTrainer, format_summary
 
-        trainer = SerialTrainer(
-            cfg,
-            out,
-            resume=args.resume is not None,
-            device=args.device,
-            progress=not args.no_progress,
-        )
-        summary = trainer.train()
+        summary = SerialTrainer(cfg, out, **common).train()
     else:
         from learner.launch import format_summary, launch
 
-        summary = launch(
-            cfg,
-            out,
-            resume=args.resume is not None,
-            device=args.device,
-            progress=not args.no_progress,
-        )
+        summary = launch(cfg, out, address=args.address, **common)
     print(format_summary(summary))
     print(f"run directory: {out}  (learning curve: {out / 'learning_curve.png'})")
     return 0
