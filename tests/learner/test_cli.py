@@ -90,3 +90,18 @@ def test_serial_run_writes_the_run_directory(tmp_path, capsys):
     assert "run directory" in capsys.readouterr().out
     # a second train into the same directory is refused rather than overwriting it
     assert main(["train", "--serial", "--out", str(out), "--steps", "10"]) == 2
+
+
+def test_address_reaches_the_launcher(tmp_path, monkeypatch):
+    import learner.launch
+
+    seen = {}
+
+    def fake_launch(cfg, out, **kwargs):
+        seen.update(kwargs, scenes=cfg.scenes)
+        return {"env_steps": 0, "updates": 0, "wall_seconds": 0.0, "eval_episodes": 0}
+
+    monkeypatch.setattr(learner.launch, "launch", fake_launch)
+    code = main(["train", "--address", "auto", "--scenes", "3", "--out", str(tmp_path / "r")])
+    assert code == 0
+    assert seen["address"] == "auto" and seen["scenes"] == 3 and seen["resume"] is False
