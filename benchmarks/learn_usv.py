@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import platform
 import sys
 import time
@@ -24,18 +23,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywher
 
 from learner.config import TrainConfig  # noqa: E402
 from learner.evaluate import evaluate  # noqa: E402
+from learner.matchup import wilson  # noqa: E402
 from learner.trainer import SerialTrainer  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "learn_usv.json"
-
-
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 def main() -> None:
@@ -52,9 +43,12 @@ def main() -> None:
     )
     parser.add_argument("--algo", default="mpo")
     parser.add_argument("--run", type=Path, default=Path("runs/bench-learn-usv"))
-    parser.add_argument("--resume", action="store_true",
-                        help="continue the run in --run to the new --steps budget (its linear "
-                        "learning-rate schedule restarts from the fraction already done)")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --run to the new --steps budget (its linear "
+        "learning-rate schedule restarts from the fraction already done)",
+    )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args()
 
@@ -74,8 +68,10 @@ def main() -> None:
     before = trainer.wall
     trainer.train()
     train_seconds = trainer.wall
-    print(f"training wall-clock {train_seconds:.0f} s ({train_seconds - before:.0f} s this call, "
-          f"{time.perf_counter() - start:.0f} s with the evaluations)")
+    print(
+        f"training wall-clock {train_seconds:.0f} s ({train_seconds - before:.0f} s this call, "
+        f"{time.perf_counter() - start:.0f} s with the evaluations)"
+    )
     mapping = trainer.problem.mapping
     learned = evaluate("usv", {}, mapping, trainer.algo.actor_weights(), args.episodes, args.seed)
     scripted = evaluate("usv", {}, mapping, None, args.episodes, args.seed)

@@ -39,3 +39,156 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: str | Path) -> Path:
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _grid_mean(runs: list[list[dict[str, Any]]], x_key: str, y_key: str, smooth: int):
+    """Each run's ``y`` (rolling mean over ``smooth`` rows) on a common ``x`` grid up to
+    the shortest run's end; returns (grid, mean, min, max) or None without data."""
+    import numpy as np
+
+    series = []
+    for rows in runs:
+        pts = [(r[x_key], r[y_key]) for r in rows if r.get(y_key) is not None and x_key in r]
+        if len(pts) < 2:
+            continue
+        x, y = (np.asarray(v, float) for v in zip(*pts, strict=True))
+        if smooth > 1:
+            kernel = np.ones(min(smooth, len(y))) / min(smooth, len(y))
+            y = np.convolve(np.pad(y, (len(kernel) - 1, 0), mode="edge"), kernel, "valid")
+        series.append((x, y))
+    if not series:
+        return None
+    end = min(x[-1] for x, _ in series)
+    grid = np.linspace(max(x[0] for x, _ in series), end, 200)
+    ys = np.stack([np.interp(grid, x, y) for x, y in series])
+    return grid, ys.mean(0), ys.min(0), ys.max(0)
+
+
+def policy_keys(runs: list[list[dict[str, Any]]]) -> list[str]:
+    """Policy ids with a return curve in any of the runs, population members merged
+    into their base id (``attacker.0``, ``attacker.1`` -> ``attacker``)."""
+    keys = {
+        k.split("/")[0].split(".")[0]
+        for rows in runs
+        for r in rows
+        for k in r
+        if k.endswith("/charts/episodic_return")
+    }
+    return sorted(keys)
+
+
+def _merge_members(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Rows with ``<base>/charts/...`` as the mean over population members."""
+    out = []
+    for r in rows:
+        merged: dict[str, list[float]] = {}
+        for k, v in r.items():
+            if "/charts/" in k and isinstance(v, int | float):
+                pid, _, rest = k.partition("/")
+                merged.setdefault(f"{pid.split('.')[0]}/{rest}", []).append(v)
+        out.append({**r, **{k: sum(v) / len(v) for k, v in merged.items()}})
+    return out
+
+
+def plot_curves(
+    groups: dict[str, list[list[dict[str, Any]]]],
+    path: str | Path,
+    size: tuple[int, int] = (1600, 900),
+    smooth: int = 5,
+    title: str = "",
+) -> Path:
+    """One row per policy: mean episode return and success rate against env steps and
+    against wall-clock; one line per group (a method, an M) = the mean over its runs
+    (seeds), the min-max band shaded, as in the paper's Figs 6-9."""
+    path = Path(path)
+    groups = {label: [_merge_members(rows) for rows in runs] for label, runs in groups.items()}
+    pids = policy_keys([rows for runs in groups.values() for rows in runs])
+    dpi = 100
+    nrows = max(len(pids), 1)
+    fig, axes = plt.subplots(
+        nrows, 4, figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi, squeeze=False
+    )
+    columns = [
+        ("charts/env_steps", "episodic_return", "env steps", "mean episode return"),
+        ("charts/env_steps", "success_rate", "env steps", "success rate (%)"),
+        ("time", "episodic_return", "wall-clock (s)", "mean episode return"),
+        ("time", "success_rate", "wall-clock (s)", "success rate (%)"),
+    ]
+    for i, pid in enumerate(pids):
+        for j, (x_key, metric, xlabel, ylabel) in enumerate(columns):
+            ax = axes[i][j]
+            scale = 100.0 if metric == "success_rate" else 1.0
+            for label, runs in groups.items():
+                got = _grid_mean(runs, x_key, f"{pid}/charts/{metric}", smooth)
+                if got is None:
+                    continue
+                grid, mean, low, high = got
+                (line,) = ax.plot(grid, scale * mean, label=f"{label} (n={len(runs)})")
+                ax.fill_between(grid, scale * low, scale * high, color=line.get_color(), alpha=0.2)
+            ax.set(xlabel=xlabel, ylabel=ylabel, title=f"{pid}: {ylabel}")
+            ax.grid(alpha=0.3)
+            if i == 0 and j == 0:
+                ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def plot_trajectory(
+    paths: dict[str, list[tuple[float, float]]],
+    layout: dict[str, Any],
+    path: str | Path,
+    size: tuple[int, int] = (800, 800),
+    marks: int = 6,
+    title: str = "",
+) -> Path:
+    """Each agent's path seen from above, its position at ``marks`` evenly spaced time
+    steps (numbered circles), the layout's circles (the target) and bounds (Fig 10)."""
+    import numpy as np
+
+    path = Path(path)
+    dpi = 100
+    fig, ax = plt.subplots(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+    colours = {0: "tab:red", 1: "tab:blue", 2: "tab:orange", 3: "tab:purple"}
+    for k, (agent, pts) in enumerate(paths.items()):
+        xy = np.asarray(pts, float)
+        colour = colours.get(k, None)
+        ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.5, label=agent)
+        at = np.linspace(0, len(xy) - 1, marks).round().astype(int)
+        for n, t in enumerate(at):
+            ax.scatter(*xy[t], s=90, facecolor="white", edgecolor=colour, zorder=3)
+            ax.annotate(str(n + 1), xy[t], ha="center", va="center", fontsize=7, zorder=4)
+    for c in layout.get("circles", []):
+        ax.add_patch(
+            plt.Circle(
+                c["centre"], c["radius"], color="tab:green", alpha=0.35, label=c.get("label")
+            )
+        )
+    if "bounds" in layout:
+        x0, x1, y0, y1 = layout["bounds"]
+        ax.set(xlim=(x0, x1), ylim=(y0, y1))
+    ax.set_aspect("equal")
+    ax.set(xlabel="x (m)", ylabel="y (m)", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def write_gif(frames: list, path: str | Path, fps: int = 10) -> Path:
+    """Frames (H, W, 3 uint8) as an animated GIF (Pillow, which matplotlib brings)."""
+    from PIL import Image
+
+    path = Path(path)
+    if not frames:
+        raise ValueError("write_gif: no frames")
+    images = [Image.fromarray(f) for f in frames]
+    images[0].save(
+        path, save_all=True, append_images=images[1:], duration=max(1, round(1000 / fps)), loop=0
+    )
+    return path

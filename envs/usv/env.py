@@ -227,6 +227,18 @@ class USVDuelEnv(ParallelEnv):
         self._renderer.update_scene(self.data, camera=CAMERA)
         return self._renderer.render()
 
+    def positions(self) -> dict[str, tuple[float, float]]:
+        """World (x, y) of each boat in metres (east, north), for trajectory plots."""
+        x0, y0, _, x1, y1, _ = self._qpos.tolist()
+        return {ATTACKER: (x0, y0), DEFENDER: (x1, y1)}
+
+    def plot_layout(self) -> dict[str, Any]:
+        """What a top-down plot draws besides the boats: arena bounds and target circle."""
+        return {
+            "bounds": (0.0, ARENA_SIZE, 0.0, ARENA_SIZE),
+            "circles": [{"centre": TARGET, "radius": self.config.target_radius, "label": "target"}],
+        }
+
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()

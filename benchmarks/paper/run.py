@@ -1,0 +1,209 @@
+"""Run one of the paper's experiments on our scenes: train every run, evaluate, draw.
+
+    python benchmarks/paper/run.py usv_methods              # (a) MPO vs PPO vs MADDPG
+    python benchmarks/paper/run.py usv_scenes               # (c) M = 1, 2, 4
+    python benchmarks/paper/run.py soccer_methods --budget 4 --jobs 8   # on a cluster node
+    python benchmarks/paper/run.py usv_methods --stage figures          # redraw only
+
+An experiment is a YAML file beside this script (``usv_methods.yaml`` ...): methods,
+scene counts, seeds and the env-step budget. Stages, each skipping what is done, so a
+stopped experiment continues where it stopped:
+
+    train    one ``mpo train --serial`` per (method, M, seed), in runs/paper/<exp>/
+    eval     ``mpo eval``: each run's attacker (striker) and defender (goalie) against
+             the scripted opponents, 1000 episodes; ``mpo crossplay`` on the seed-0 runs
+    figures  ``mpo plot curves`` over the seeds, a trajectory plot and a GIF of an episode
+
+Results (JSON, markdown tables, PNG) go to benchmarks/paper/results/<exp>/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+STAGES = ("train", "eval", "figures")
+KEYS = {
+    "title",
+    "env",
+    "methods",
+    "scenes",
+    "seeds",
+    "steps",
+    "per_scene",
+    "steps_per_round",
+    "train",
+    "crossplay",
+}
+
+
+@dataclass(frozen=True)
+class Run:
+    method: str
+    algo: str
+    scenes: int
+    seed: int
+    path: Path
+    config: dict[str, Any]
+
+    @property
+    def label(self) -> str:
+        return f"{self.method}-m{self.scenes}-s{self.seed}"
+
+    @property
+    def done(self) -> bool:
+        return (self.path / "summary.json").exists()
+
+
+def load_experiment(name: str) -> dict[str, Any]:
+    path = HERE / f"{name}.yaml"
+    if not path.exists():
+        known = ", ".join(sorted(p.stem for p in HERE.glob("*.yaml")))
+        raise SystemExit(f"run.py: no experiment {name!r}; known: {known}")
+    exp = yaml.safe_load(path.read_text())
+    unknown = set(exp) - KEYS
+    if unknown:
+        raise SystemExit(f"run.py: {path.name}: unknown keys {sorted(unknown)}")
+    exp["name"] = name
+    return exp
+
+
+def plan(exp: dict[str, Any], budget: float, runs_dir: Path) -> list[Run]:
+    runs = []
+    # seed-major: a stopped experiment has every method (or M) at the first seeds
+    for seed, (method, opts), scenes in itertools.product(
+        exp["seeds"], exp["methods"].items(), exp["scenes"]
+    ):
+        factor = scenes if exp.get("per_scene") else 1
+        config = {
+            **(exp.get("train") or {}),
+            "env": exp["env"],
+            "algo": opts["algo"],
+            "scenes": scenes,
+            "seed": seed,
+            "steps": int(exp["steps"] * budget * factor),
+            "eval_episodes": 0,  # the eval stage plays 1000 episodes per side instead
+        }
+        if exp.get("steps_per_round"):
+            config["steps_per_round"] = int(exp["steps_per_round"] * factor)
+        path = runs_dir / exp["name"] / f"{method}-m{scenes}-s{seed}"
+        runs.append(Run(method, opts["algo"], scenes, seed, path, config))
+    return runs
+
+
+def mpo(*args: str) -> list[str]:
+    return [sys.executable, "-m", "learner.cli", *args]
+
+
+def train_one(run: Run) -> tuple[Run, int, float]:
+    run.path.mkdir(parents=True, exist_ok=True)
+    cfg = run.path.parent / f"{run.label}.yaml"
+    cfg.write_text(yaml.safe_dump(run.config, sort_keys=False))
+    resume = (run.path / "checkpoints" / "latest.pt").exists()
+    cmd = mpo("train", "--serial", "--no-progress", "--config", str(cfg))
+    cmd += ["--resume", str(run.path)] if resume else ["--out", str(run.path)]
+    start = time.perf_counter()
+    with open(run.path.parent / f"{run.label}.log", "a") as log:
+        log.write(f"$ {' '.join(cmd[1:])}\n")
+        log.flush()
+        rc = subprocess.call(
+            cmd,
+            cwd=ROOT,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "OMP_NUM_THREADS": "1"},
+        )
+    return run, rc, time.perf_counter() - start
+
+
+def stage_train(runs: list[Run], jobs: int) -> None:
+    todo = [r for r in runs if not r.done]
+    print(f"train: {len(runs) - len(todo)} of {len(runs)} runs done, {len(todo)} to go")
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        for run, rc, seconds in pool.map(train_one, todo):
+            state = "ok" if rc == 0 else f"FAILED (exit {rc}, see {run.label}.log)"
+            print(
+                f"  {run.label:<22} {run.config['steps']:>10,} steps  {seconds:7.0f} s  {state}",
+                flush=True,
+            )
+    failed = [r.label for r in runs if not r.done]
+    if failed:
+        raise SystemExit(f"train: runs without a summary: {', '.join(failed)}")
+
+
+def stage_eval(exp: dict[str, Any], runs: list[Run], out: Path, episodes: int) -> None:
+    from benchmarks.paper.report import evaluate_runs
+
+    evaluate_runs(exp, runs, out, episodes, mpo)
+
+
+def stage_figures(exp: dict[str, Any], runs: list[Run], out: Path) -> None:
+    from benchmarks.paper.report import draw_figures
+
+    draw_figures(exp, runs, out, mpo)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("experiment", help="usv_methods, usv_scenes, soccer_methods, soccer_scenes")
+    parser.add_argument("--stage", choices=(*STAGES, "all"), default="all")
+    parser.add_argument(
+        "--budget",
+        type=float,
+        default=1.0,
+        help="multiply every run's env-step budget (default 1: ~1 h here)",
+    )
+    parser.add_argument("--jobs", type=int, default=1, help="runs trained at once")
+    parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes")
+    parser.add_argument("--runs-dir", type=Path, default=ROOT / "runs" / "paper")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="results folder (default benchmarks/paper/results/<experiment>)",
+    )
+    args = parser.parse_args(argv)
+    if not args.budget > 0 or args.jobs < 1 or args.episodes < 1:
+        parser.error("--budget must be > 0, --jobs and --episodes >= 1")
+    exp = load_experiment(args.experiment)
+    runs = plan(exp, args.budget, args.runs_dir.resolve())
+    out = (args.out or HERE / "results" / args.experiment).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    stages = STAGES if args.stage == "all" else (args.stage,)
+    (out / "experiment.json").write_text(
+        json.dumps(
+            {
+                "experiment": exp,
+                "budget": args.budget,
+                "episodes": args.episodes,
+                "runs": [{"label": r.label, **r.config} for r in runs],
+            },
+            indent=2,
+        )
+    )
+    for stage in stages:
+        if stage == "train":
+            stage_train(runs, args.jobs)
+        elif stage == "eval":
+            stage_eval(exp, runs, out, args.episodes)
+        else:
+            stage_figures(exp, runs, out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    sys.exit(main())
