@@ -123,6 +123,11 @@ def add_parsers(sub) -> None:
     cu.add_argument("--size", type=_size, default=(1600, 900), help="pixels (1600x900)")
     cu.add_argument("--smooth", type=_positive, default=5, help="rolling mean over N updates")
     cu.add_argument("--title", default="")
+    cu.add_argument(
+        "--x",
+        default="env_steps,time",
+        help="x axes, comma-separated: env_steps, time (wall-clock), updates (env_steps,time)",
+    )
     tr = kinds.add_parser("trajectory", help="both boats' paths of one episode, seen from above")
     tr.add_argument("seats", nargs="+", metavar="SEAT=SIDE")
     _match_flags(tr, episodes=False)
@@ -355,8 +360,14 @@ def cmd_curves(args: argparse.Namespace) -> int:
         groups[label] = [RunDir(p, tensorboard=False).metrics() for p in expand_runs(spec)]
         if not any(groups[label]):
             raise ConfigError(f"{label}: its runs have no metrics yet")
+    from learner.plots import X_AXES
+
+    xs = tuple(x.strip() for x in args.x.split(",") if x.strip())
+    bad = [x for x in xs if x not in X_AXES]
+    if bad or not xs:
+        raise ConfigError(f"--x: unknown axis {bad or args.x!r}; choose from {', '.join(X_AXES)}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    plot_curves(groups, args.out, args.size, args.smooth, args.title)
+    plot_curves(groups, args.out, args.size, args.smooth, args.title, xs)
     print(f"written: {args.out}")
     return 0
 

@@ -41,6 +41,14 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: str | Path) -> Path:
     return path
 
 
+# x axis name -> (metrics.jsonl key, label)
+X_AXES = {
+    "env_steps": ("charts/env_steps", "env steps"),
+    "time": ("time", "wall-clock (s)"),
+    "updates": ("updates", "updates"),
+}
+
+
 def _grid_mean(runs: list[list[dict[str, Any]]], x_key: str, y_key: str, smooth: int):
     """Each run's ``y`` (rolling mean over ``smooth`` rows) on a common ``x`` grid up to
     the shortest run's end; returns (grid, mean, min, max) or None without data."""
@@ -96,23 +104,29 @@ def plot_curves(
     size: tuple[int, int] = (1600, 900),
     smooth: int = 5,
     title: str = "",
+    xs: tuple[str, ...] = ("env_steps", "time"),
 ) -> Path:
-    """One row per policy: mean episode return and success rate against env steps and
-    against wall-clock; one line per group (a method, an M) = the mean over its runs
-    (seeds), the min-max band shaded, as in the paper's Figs 6-9."""
+    """One row per policy: mean episode return and success rate against each x axis of
+    ``xs`` (env steps, wall-clock, updates); one line per group (a method, an M) = the
+    mean over its runs (seeds), the min-max band shaded, as in the paper's Figs 6-9."""
     path = Path(path)
     groups = {label: [_merge_members(rows) for rows in runs] for label, runs in groups.items()}
     pids = policy_keys([rows for runs in groups.values() for rows in runs])
     dpi = 100
     nrows = max(len(pids), 1)
+    unknown = [x for x in xs if x not in X_AXES]
+    if unknown:
+        raise ValueError(f"plot_curves: unknown x axis {unknown}; known: {', '.join(X_AXES)}")
     fig, axes = plt.subplots(
-        nrows, 4, figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi, squeeze=False
+        nrows, 2 * len(xs), figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi, squeeze=False
     )
     columns = [
-        ("charts/env_steps", "episodic_return", "env steps", "mean episode return"),
-        ("charts/env_steps", "success_rate", "env steps", "success rate (%)"),
-        ("time", "episodic_return", "wall-clock (s)", "mean episode return"),
-        ("time", "success_rate", "wall-clock (s)", "success rate (%)"),
+        (X_AXES[x][0], metric, X_AXES[x][1], ylabel)
+        for x in xs
+        for metric, ylabel in (
+            ("episodic_return", "mean episode return"),
+            ("success_rate", "success rate (%)"),
+        )
     ]
     for i, pid in enumerate(pids):
         for j, (x_key, metric, xlabel, ylabel) in enumerate(columns):
