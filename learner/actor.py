@@ -4,6 +4,7 @@ learner core and its training thread. A thin shell: the logic is ``LearnerCore``
 from __future__ import annotations
 
 import os
+import socket
 import threading
 from typing import Any
 
@@ -17,6 +18,15 @@ from learner.service import serve
 from learner.trainer import build_problem
 
 
+def where() -> dict[str, Any]:
+    """The Ray node, host and process this actor runs in (``Status.placement``)."""
+    return {
+        "node_id": ray.get_runtime_context().get_node_id(),
+        "hostname": socket.gethostname(),
+        "pid": os.getpid(),
+    }
+
+
 class LearnerActor:
     def __init__(
         self, cfg_dict: dict[str, Any], run_dir: str, token: str, resume: bool, device: str = "cpu"
@@ -28,12 +38,15 @@ class LearnerActor:
         problem = build_problem(self.cfg)
         algo = make_algorithm(self.cfg, problem.specs, problem.mapping, device)
         run = RunDir(run_dir)
+        if resume:
+            run.remove_partial_writes()  # what a kill during a write left behind
         state = run.load_checkpoint() if resume else None
         if not resume:
             run.write_config(self.cfg.to_dict())
         from learner.ray_metrics import RayMetrics
 
         self.core = LearnerCore(self.cfg, algo, problem, run, RayMetrics(), state)
+        self.core.place("learner", where())
         rt = self.cfg.runtime
         self.server, self.port = serve(
             self.core, token, rt.host, rt.port, rt.max_episode_bytes, rt.tls_cert, rt.tls_key
@@ -67,6 +80,15 @@ class LearnerActor:
 
     def forget(self, worker_id: str) -> None:
         self.core.forget(worker_id)
+
+    def worker_failed(self, worker_id: str, error: str, restarts: int) -> None:
+        self.core.worker_failed(worker_id, error, restarts)
+
+    def place(self, name: str, where: dict[str, Any]) -> None:
+        self.core.place(name, where)
+
+    def remove_worker(self, worker_id: str, stats: dict[str, Any] | None) -> dict[str, Any]:
+        return self.core.remove_worker(worker_id, stats)
 
     def checkpoint(self) -> str:
         return str(self.core.checkpoint())

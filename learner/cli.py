@@ -18,7 +18,9 @@ from typing import Any
 
 import yaml
 
+from learner import cli_eval
 from learner.config import ALGOS, ConfigError, TrainConfig, merge
+from scene_workers import cli as scene_cli
 
 
 def _int_at_least(minimum: int, wanted: str):
@@ -100,6 +102,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument(
+        "--autoscale",
+        metavar="MIN:MAX",
+        help="distributed: scene workers follow the cluster's free CPUs, between MIN and MAX "
+        "(re-decided every runtime.autoscale_interval seconds; it overrides mpo scale)",
+    )
     status = sub.add_parser("status", help="the live state of a running distributed run")
     status.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
     status.add_argument("--json", action="store_true", help="print the status as JSON")
@@ -108,7 +116,19 @@ def build_parser() -> argparse.ArgumentParser:
     scale.add_argument(
         "--scenes", type=_non_negative_int, required=True, help="wanted scene workers"
     )
+    cli_eval.add_parsers(sub)
+    scene_cli.add_parser(sub)
+    _no_abbreviations(parser)
     return parser
+
+
+def _no_abbreviations(parser: argparse.ArgumentParser) -> None:
+    """A misspelt flag is an error, never a prefix of another (``--scene`` is not ``--scenes``)."""
+    parser.allow_abbrev = False
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _no_abbreviations(child)
 
 
 def _client(run: Path):
@@ -139,7 +159,10 @@ def cmd_status(args: argparse.Namespace) -> int:
     if args.json:
         import json
 
-        print(json.dumps(MessageToDict(s, preserving_proto_field_name=True), indent=2))
+        data = MessageToDict(
+            s, preserving_proto_field_name=True, always_print_fields_with_no_presence=True
+        )
+        print(json.dumps(data, indent=2))
         return 0
     print(
         f"version {s.version}  trained {s.trained_env_steps:,}/{s.budget:,} env steps  "
@@ -149,7 +172,9 @@ def cmd_status(args: argparse.Namespace) -> int:
     print(
         f"episodes: received {s.episodes_received}  trained {s.episodes_trained}  "
         f"stale {s.episodes_stale}  rejected {s.episodes_rejected}  "
-        f"buffered {s.episodes_buffered}  lost {s.episodes_lost}"
+        f"duplicate {s.episodes_duplicate}  overflow {s.episodes_overflow}  "
+        f"buffered {s.episodes_buffered}  lost {s.episodes_lost}  "
+        f"abandoned {s.episodes_abandoned}"
     )
     if s.rejected_by_reason:
         print("rejected: " + ", ".join(f"{k} {v}" for k, v in sorted(s.rejected_by_reason.items())))
@@ -160,9 +185,24 @@ def cmd_status(args: argparse.Namespace) -> int:
         )
     print(f"scene workers (target {s.target_scenes}):")
     for w in sorted(s.workers, key=lambda w: w.worker_id):
+        where = s.placement.get(w.worker_id)
+        on = f"  node {where.node_id[:8]} pid {where.pid}" if where else ""
+        on += "  (removed)" if w.removed else ""
+        if w.failed:
+            print(f"  {w.worker_id:<12} FAILED after {w.restarts} restarts: {w.failed}")
+            continue
         print(
             f"  {w.worker_id:<12} episodes {w.episodes:>7}  restarts {w.restarts}  "
-            f"seen {w.last_seen_seconds_ago:.1f}s ago"
+            f"seen {w.last_seen_seconds_ago:.1f}s ago{on}"
+        )
+    if "learner" in s.placement:
+        where = s.placement["learner"]
+        print(f"learner: node {where.node_id[:8]} host {where.hostname} pid {where.pid}")
+    for r in s.removed:
+        played = "did not answer" if r.episodes < 0 else f"played {r.episodes} pushed {r.pushed}"
+        print(
+            f"removed {r.worker_id}: last episode {r.last_episode}  ({played}, "
+            f"abandoned {r.abandoned})"
         )
     return 0
 
@@ -206,9 +246,30 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
         if args.serial:
             raise ConfigError("--learner-gpus: the serial mode has no learner actor; use --device")
         data = merge(data, {"runtime": {"learner_gpus": args.learner_gpus}})
+    data = _autoscale(args, data)
     if "scenes" not in data and not args.serial:
         data["scenes"] = os.cpu_count() or 1
     return TrainConfig.from_dict(data).with_algo_defaults()
+
+
+def _autoscale(args: argparse.Namespace, data: dict[str, Any]) -> dict[str, Any]:
+    """``--autoscale MIN:MAX`` into ``runtime.autoscale_min/max``; the run starts at MIN
+    scene workers unless ``--scenes`` (or the config) says how many, within the range."""
+    if args.autoscale is None:
+        return data
+    from learner.autoscale import parse_range
+
+    if args.serial:
+        raise ConfigError("--autoscale: the serial mode has no scene workers to scale")
+    try:
+        lo, hi = parse_range(args.autoscale)
+    except ValueError as err:
+        raise ConfigError(f"--autoscale: {err}") from None
+    data = merge(data, {"runtime": {"autoscale_min": lo, "autoscale_max": hi}})
+    scenes = data.setdefault("scenes", lo)
+    if isinstance(scenes, int) and not lo <= scenes <= hi:
+        raise ConfigError(f"--scenes: {scenes} is outside --autoscale {lo}:{hi}")
+    return data
 
 
 def default_out(cfg: TrainConfig) -> Path:
@@ -266,6 +327,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_status(args)
         if args.command == "scale":
             return cmd_scale(args)
+        if args.command in cli_eval.COMMANDS:
+            return cli_eval.run(args)
+        if args.command == "scene":
+            return scene_cli.run(args)
     except ConfigError as err:
         print(f"mpo {args.command}: error: {err}", file=sys.stderr)
         return 2

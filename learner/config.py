@@ -129,6 +129,11 @@ class RuntimeConfig:
     worker_max_restarts: int = 10  # Ray restarts of a crashed scene worker before giving up
     ingest_only: bool = False  # benchmark mode: accept and count episodes, never train
     status_interval: float = 0.5  # seconds between the driver's status polls
+    # --autoscale MIN:MAX: scene workers follow the cluster's free CPUs (learner/autoscale.py)
+    autoscale_min: int = 0  # 0: off
+    autoscale_max: int = 0
+    autoscale_interval: float = 5.0  # seconds between the autoscaler's decisions
+    stop_timeout: float = 60.0  # a worker scaled away has this long to finish its episode
 
     def check(self) -> None:
         _non_negative("runtime.port", self.port)
@@ -142,6 +147,15 @@ class RuntimeConfig:
         _non_negative("runtime.scene_cpus", self.scene_cpus)
         _non_negative("runtime.worker_max_restarts", self.worker_max_restarts)
         _positive("runtime.status_interval", self.status_interval)
+        if (self.autoscale_min or self.autoscale_max) and not (
+            1 <= self.autoscale_min <= self.autoscale_max
+        ):
+            raise ConfigError(
+                "runtime.autoscale_min: expected 1 <= autoscale_min <= autoscale_max, got "
+                f"{self.autoscale_min} and {self.autoscale_max}"
+            )
+        _positive("runtime.autoscale_interval", self.autoscale_interval)
+        _non_negative("runtime.stop_timeout", self.stop_timeout)
 
 
 @dataclass

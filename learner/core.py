@@ -5,7 +5,9 @@ Every episode a worker sends ends in exactly one of: trained, stale (acted by
 weights older than ``max_policy_lag`` versions when its round was trained),
 rejected (at the door), duplicate (re-sent after a network drop), overflow
 (the buffer was full), or still buffered when the run ends.
-``status()["episodes_received"]`` is their sum.
+``status()["episodes_received"]`` is their sum. Episodes that never arrive are
+counted apart: lost (the worker process died mid-episode) and abandoned (a worker
+scaled away was stopped before its last episode was played and pushed).
 
 Collection and learning overlap: while ``update`` runs, new episodes go into a
 fresh buffer and workers keep acting with the previous version.
@@ -47,7 +49,15 @@ class NoMetrics:
 
 
 class _Worker:
-    __slots__ = ("incarnation", "episodes", "next_index", "restarts", "last_seen", "steps")
+    __slots__ = (
+        "incarnation",
+        "episodes",
+        "next_index",
+        "restarts",
+        "last_seen",
+        "steps",
+        "removed",
+    )
 
     def __init__(self) -> None:
         self.incarnation = ""
@@ -56,6 +66,7 @@ class _Worker:
         self.next_index = 0
         self.restarts = 0
         self.last_seen = time.monotonic()
+        self.removed = False  # scaled away (until a new one of that name connects)
 
 
 class LearnerCore:
@@ -78,6 +89,8 @@ class LearnerCore:
         self._buffer: deque[Episode] = deque()
         self._buffer_steps = 0
         self._max_buffer_steps = int(cfg.runtime.buffer_rounds * cfg.steps_per_round)
+        # the most env steps the buffer ever held: below the limit plus one episode
+        self.buffer_peak_steps = 0
         self.counts: Counter = Counter()
         self.rejected_by_reason: Counter = Counter()
         self.env_steps = 0  # accepted
@@ -90,6 +103,9 @@ class LearnerCore:
         self.last_row: dict[str, Any] = {}
         self.done = False
         self.target_scenes = cfg.scenes
+        self.placement: dict[str, dict[str, Any]] = {}  # "learner" / worker id -> its node
+        self.removed: list[dict[str, Any]] = []  # workers scaled away, in order
+        self.failed_workers: dict[str, dict[str, Any]] = {}  # given up on: error, restarts
         self._started = time.monotonic()
         self._wall_before = 0.0
         if state is not None:
@@ -137,6 +153,7 @@ class LearnerCore:
                 return "overflow"
             self._buffer.append(ep)
             self._buffer_steps += steps
+            self.buffer_peak_steps = max(self.buffer_peak_steps, self._buffer_steps)
             self.env_steps += steps
             self._rate.append((time.monotonic(), self.env_steps))
             self._changed.notify_all()
@@ -161,6 +178,7 @@ class LearnerCore:
                 worker.restarts += 1
                 self.counts["lost"] += 1
             worker.incarnation = incarnation
+            worker.removed = False
         worker.last_seen = time.monotonic()
         return worker
 
@@ -169,6 +187,50 @@ class LearnerCore:
         with self._lock:
             if worker_id in self.workers:
                 self.workers[worker_id].incarnation = ""
+
+    def worker_failed(self, worker_id: str, error: str, restarts: int) -> None:
+        """The driver gave up on a worker: Ray restarted it ``restarts`` times and it died
+        again (or its constructor raised). The run goes on with the others; the status
+        names it, with the error."""
+        with self._lock:
+            self.failed_workers[worker_id] = {"error": error, "restarts": restarts}
+
+    def place(self, name: str, where: dict[str, Any]) -> None:
+        """Record where a process of the run runs (``node_id``, ``hostname``, ``pid``)."""
+        with self._lock:
+            self.placement[name] = dict(where)
+
+    def remove_worker(self, worker_id: str, stats: dict[str, Any] | None) -> dict[str, Any]:
+        """A worker scaled away and ended: record whether its last episode was finished
+        (every episode it started reached the learner) or abandoned, and count the
+        abandoned ones (``episodes_abandoned``; like lost ones they never arrive).
+
+        ``stats`` is what its ``stop()`` returned, taken after it was told to finish (so
+        it started no episode after): ``episode_index`` episodes started, numbered across
+        restarts like the learner's ``next_episode_index``. ``None``: it did not answer
+        and was killed, mid-episode; one episode is counted abandoned."""
+        with self._lock:
+            worker = self.workers.get(worker_id)
+            received = worker.next_index if worker else 0
+            if stats is None or stats.get("error") or "episode_index" not in stats:
+                played = pushed = -1
+                abandoned = 1  # the episode it was playing; what it held unsent is unknown
+            else:
+                played, pushed = int(stats["episodes"]), int(stats["pushed"])
+                abandoned = max(int(stats["episode_index"]) - received, 0)
+            record = {
+                "worker_id": worker_id,
+                "last_episode": "abandoned" if abandoned else "finished",
+                "episodes": played,
+                "pushed": pushed,
+                "abandoned": abandoned,
+            }
+            if worker is not None:
+                worker.incarnation = ""  # as forget(): a later one of that name is no restart
+                worker.removed = True
+            self.counts["abandoned"] += abandoned
+            self.removed.append(record)
+        return record
 
     def _lag(self, ep: Episode) -> int:
         return self.algo.version - min(t.version for t in ep.trajectories.values())
@@ -314,7 +376,7 @@ class LearnerCore:
         self.trained_env_steps = self.env_steps = c["env_steps"]
         self.counts["trained"] = c["episodes"]
         self.rounds = c["rounds"]
-        self._wall_before = c["wall"]
+        self._wall_before = self.wall = c["wall"]  # a checkpoint before the next round keeps it
         index = state.get("episode_index", {})
         if isinstance(index, dict):
             for worker_id, next_index in index.items():
@@ -344,7 +406,11 @@ class LearnerCore:
                 "episodes_duplicate": self.counts["duplicate"],
                 "episodes_overflow": self.counts["overflow"],
                 "episodes_buffered": len(self._buffer),
+                "buffer_steps": self._buffer_steps,
+                "buffer_peak_steps": self.buffer_peak_steps,
+                "buffer_limit_steps": self._max_buffer_steps,
                 "episodes_lost": self.counts["lost"],
+                "episodes_abandoned": self.counts["abandoned"],
                 "rejected_by_reason": dict(self.rejected_by_reason),
                 "steps_per_second": self._sps(),
                 "mean_policy_lag": sum(self.lags) / max(len(self.lags), 1),
@@ -355,9 +421,11 @@ class LearnerCore:
                         "next_episode_index": s.next_index,
                         "restarts": s.restarts,
                         "last_seen_seconds_ago": now - s.last_seen,
+                        "removed": s.removed,
                     }
                     for w, s in self.workers.items()
                 },
+                "failed_workers": {w: dict(f) for w, f in self.failed_workers.items()},
                 "policy_return": {
                     k.split("/")[0]: v
                     for k, v in row.items()
@@ -369,4 +437,6 @@ class LearnerCore:
                 "done": self.done,
                 "run_dir": str(self.run.path),
                 "target_scenes": self.target_scenes,
+                "placement": {k: dict(v) for k, v in self.placement.items()},
+                "removed": [dict(r) for r in self.removed],
             }

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ import torch
 import yaml
 
 LATEST = "latest.pt"
+_TEMP = re.compile(r"\..+\.[a-z0-9_]{8}")  # tempfile.mkstemp(prefix=f".{name}.")
 
 
 class RunDir:
@@ -89,6 +91,20 @@ class RunDir:
         if path is None:
             raise FileNotFoundError(f"no checkpoint in {self.ckpt_dir}")
         return torch.load(path, map_location="cpu", weights_only=False)
+
+    def remove_partial_writes(self) -> list[Path]:
+        """Delete the temp files of atomic writes that a kill cut short (``.<name>.<tmp>``
+        beside the file they were to replace); the files themselves are whole. Only when
+        no other process writes this run: the learner calls it on resume."""
+        partial = [
+            p
+            for folder in (self.path, self.ckpt_dir)
+            for p in folder.glob(".*")
+            if p.is_file() and _TEMP.fullmatch(p.name)
+        ]
+        for p in partial:
+            p.unlink(missing_ok=True)
+        return partial
 
     def write_json(self, name: str, data: dict[str, Any]) -> None:
         atomic_write_bytes(self.path / name, json.dumps(data, indent=2).encode())

@@ -3,6 +3,15 @@
 Every call must carry ``authorization: Bearer <run token>``; the server binds to
 127.0.0.1 unless told otherwise and serves TLS when given a certificate. The
 weights stream sends the bytes the core serialised once per version.
+
+A refused push ends its call with one status, and its reason is counted
+(``rejected_by_reason``) and starts the status details (``"reason: ..."``):
+
+- ``UNAUTHENTICATED``: missing or wrong token (``unauthenticated``);
+- ``RESOURCE_EXHAUSTED``: an episode over ``max_episode_bytes`` (``too_large``); one over
+  gRPC's own cap (twice that, plus 1 MiB) is refused by gRPC before it reaches us, uncounted;
+- ``INVALID_ARGUMENT``: bytes that are no ``Episode`` (``undecodable``), arrays that do not
+  decode (``learner.wire``) or an episode that does not fit the run (``learner.validate``).
 """
 
 from __future__ import annotations
@@ -15,7 +24,7 @@ import grpc
 
 from learner.core import LearnerCore
 from learner.validate import Rejected
-from learner.wire import WireError, decode_episode
+from learner.wire import WireError, decode_episode, parse_episode
 from protos import mpo_pb2 as pb
 
 log = logging.getLogger(__name__)
@@ -31,7 +40,9 @@ class _Auth(grpc.ServerInterceptor):
         self._core = core
 
         def deny(request, context):
-            context.abort(grpc.StatusCode.UNAUTHENTICATED, "missing or wrong run token")
+            context.abort(
+                grpc.StatusCode.UNAUTHENTICATED, "unauthenticated: missing or wrong run token"
+            )
 
         self._deny_unary = grpc.unary_unary_rpc_method_handler(deny)
         self._deny_stream = grpc.stream_unary_rpc_method_handler(deny)
@@ -54,16 +65,18 @@ class LearnerServicer:
         self.on_scale = on_scale
 
     def PushEpisodes(self, request_iterator, context):
+        """Each request is the serialised bytes of an ``Episode``: parsed here, so that bytes
+        that are no message are refused and counted like any other malformed episode."""
         accepted = stale = overflow = 0
-        for msg in request_iterator:
-            if msg.ByteSize() > self.max_episode_bytes:
+        for data in request_iterator:
+            if len(data) > self.max_episode_bytes:
                 self.core.count_reject("too_large")
                 context.abort(
                     grpc.StatusCode.RESOURCE_EXHAUSTED,
-                    f"too_large: episode of {msg.ByteSize()} bytes exceeds "
-                    f"{self.max_episode_bytes}",
+                    f"too_large: episode of {len(data)} bytes exceeds {self.max_episode_bytes}",
                 )
             try:
+                msg = parse_episode(data)
                 ep = decode_episode(msg)
             except WireError as err:
                 self.core.count_reject(err.reason)
@@ -125,18 +138,32 @@ def status_message(s: dict) -> pb.Status:
         run_dir=s["run_dir"],
         mean_policy_lag=s["mean_policy_lag"],
         target_scenes=s["target_scenes"],
+        episodes_abandoned=s["episodes_abandoned"],
+        episodes_duplicate=s["episodes_duplicate"],
+        episodes_overflow=s["episodes_overflow"],
     )
     msg.rejected_by_reason.update(s["rejected_by_reason"])
     msg.policy_return.update(s["policy_return"])
     msg.policy_success.update(s["policy_success"])
+    failed = s.get("failed_workers", {})
     for worker_id, w in s["workers"].items():
+        f = failed.get(worker_id, {})
         msg.workers.add(
             worker_id=worker_id,
             episodes=w["episodes"],
             next_episode_index=w["next_episode_index"],
-            restarts=w["restarts"],
+            restarts=max(w["restarts"], f.get("restarts", 0)),
             last_seen_seconds_ago=w["last_seen_seconds_ago"],
+            removed=w["removed"],
+            failed=f.get("error", ""),
         )
+    for worker_id, f in failed.items():  # failed before it ever pushed an episode
+        if worker_id not in s["workers"]:
+            msg.workers.add(worker_id=worker_id, restarts=f["restarts"], failed=f["error"])
+    for r in s["removed"]:
+        msg.removed.add(**r)
+    for name, where in s["placement"].items():
+        msg.placement[name].CopyFrom(pb.Placement(**where))
     return msg
 
 
@@ -145,9 +172,8 @@ def _handlers(servicer: LearnerServicer) -> grpc.GenericRpcHandler:
     return grpc.method_handlers_generic_handler(
         SERVICE,
         {
-            "PushEpisodes": grpc.stream_unary_rpc_method_handler(
-                servicer.PushEpisodes, pb.Episode.FromString, ser
-            ),
+            # no request deserializer: the servicer parses the bytes and counts a failure
+            "PushEpisodes": grpc.stream_unary_rpc_method_handler(servicer.PushEpisodes, None, ser),
             # identity serializer: the core already holds the bytes of each version
             "StreamWeights": grpc.unary_stream_rpc_method_handler(
                 servicer.StreamWeights, pb.WeightsRequest.FromString, lambda b: b

@@ -248,9 +248,11 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"env steps {summary['env_steps']:,}  updates {summary['updates']}  "
         f"wall {summary['wall_seconds']:.0f}s  eval episodes {summary['eval_episodes']}"
     ]
+    for name, f in (summary.get("failed_workers") or {}).items():
+        lines.append(f"scene worker {name} failed after {f['restarts']} restarts: {f['error']}")
     trained = summary.get("trained") or {}
     if not trained:
-        return lines[0]
+        return "\n".join(lines)
     lines.append(
         f"{'agent (vs scripted others)':<30}{'untrained':>10}{'trained':>10}{'scripted':>10}"
     )

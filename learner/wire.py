@@ -1,13 +1,15 @@
 """Episodes and weights to and from the protobuf messages of ``protos/mpo.proto``.
 
 Arrays travel as raw little-endian bytes with dtype and shape. Decoding checks
-that the bytes fit the declared dtype and shape (a truncated or padded array is
-refused); whether an episode fits a policy is ``learner.validate``'s job.
+that the bytes parse as the message, that they fit the declared dtype and shape (a
+truncated or padded array is refused) and that a bool array holds only 0 and 1;
+whether an episode fits a policy is ``learner.validate``'s job.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from google.protobuf.message import DecodeError
 
 from learner import columns as C
 from learner.episode import AgentTrajectory, Episode
@@ -52,7 +54,12 @@ def from_tensor(t: pb.Tensor, name: str = "tensor") -> np.ndarray:
             "bad_size",
             f"{name}: {len(t.data)} bytes do not hold shape {shape} of {t.dtype}",
         )
-    return np.frombuffer(t.data, dtype=dtype).reshape(shape)
+    if dtype == np.bool_ and np.frombuffer(t.data, np.uint8).max(initial=0) > 1:
+        raise WireError("bad_bool", f"{name}: bool bytes must be 0 or 1")
+    try:  # numpy refuses a shape whose size overflows, even one with a zero in it
+        return np.frombuffer(t.data, dtype=dtype).reshape(shape)
+    except ValueError as err:
+        raise WireError("bad_shape", f"{name}: shape {shape}: {err}") from err
 
 
 # -- episodes -----------------------------------------------------------------
@@ -73,6 +80,15 @@ def encode_episode(ep: Episode, incarnation: str = "", episode_index: int = 0) -
         for name in C.ALL_COLUMNS:
             to_tensor(traj.column(name), getattr(m, name))
     return msg
+
+
+def parse_episode(data: bytes) -> pb.Episode:
+    """The ``Episode`` message of serialised bytes; ``WireError("undecodable")`` if they
+    are not one (random or truncated bytes)."""
+    try:
+        return pb.Episode.FromString(data)
+    except DecodeError as err:
+        raise WireError("undecodable", f"not an Episode message: {err}") from err
 
 
 def decode_episode(msg: pb.Episode) -> Episode:

@@ -110,21 +110,49 @@ class StatusRequest(_message.Message):
     def __init__(self) -> None: ...
 
 class WorkerStatus(_message.Message):
-    __slots__ = ("worker_id", "episodes", "next_episode_index", "restarts", "last_seen_seconds_ago")
+    __slots__ = ("worker_id", "episodes", "next_episode_index", "restarts", "last_seen_seconds_ago", "failed", "removed")
     WORKER_ID_FIELD_NUMBER: _ClassVar[int]
     EPISODES_FIELD_NUMBER: _ClassVar[int]
     NEXT_EPISODE_INDEX_FIELD_NUMBER: _ClassVar[int]
     RESTARTS_FIELD_NUMBER: _ClassVar[int]
     LAST_SEEN_SECONDS_AGO_FIELD_NUMBER: _ClassVar[int]
+    FAILED_FIELD_NUMBER: _ClassVar[int]
+    REMOVED_FIELD_NUMBER: _ClassVar[int]
     worker_id: str
     episodes: int
     next_episode_index: int
     restarts: int
     last_seen_seconds_ago: float
-    def __init__(self, worker_id: _Optional[str] = ..., episodes: _Optional[int] = ..., next_episode_index: _Optional[int] = ..., restarts: _Optional[int] = ..., last_seen_seconds_ago: _Optional[float] = ...) -> None: ...
+    failed: str
+    removed: bool
+    def __init__(self, worker_id: _Optional[str] = ..., episodes: _Optional[int] = ..., next_episode_index: _Optional[int] = ..., restarts: _Optional[int] = ..., last_seen_seconds_ago: _Optional[float] = ..., failed: _Optional[str] = ..., removed: _Optional[bool] = ...) -> None: ...
+
+class RemovedWorker(_message.Message):
+    __slots__ = ("worker_id", "last_episode", "episodes", "pushed", "abandoned")
+    WORKER_ID_FIELD_NUMBER: _ClassVar[int]
+    LAST_EPISODE_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    PUSHED_FIELD_NUMBER: _ClassVar[int]
+    ABANDONED_FIELD_NUMBER: _ClassVar[int]
+    worker_id: str
+    last_episode: str
+    episodes: int
+    pushed: int
+    abandoned: int
+    def __init__(self, worker_id: _Optional[str] = ..., last_episode: _Optional[str] = ..., episodes: _Optional[int] = ..., pushed: _Optional[int] = ..., abandoned: _Optional[int] = ...) -> None: ...
+
+class Placement(_message.Message):
+    __slots__ = ("node_id", "hostname", "pid")
+    NODE_ID_FIELD_NUMBER: _ClassVar[int]
+    HOSTNAME_FIELD_NUMBER: _ClassVar[int]
+    PID_FIELD_NUMBER: _ClassVar[int]
+    node_id: str
+    hostname: str
+    pid: int
+    def __init__(self, node_id: _Optional[str] = ..., hostname: _Optional[str] = ..., pid: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes")
+    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes", "episodes_abandoned", "removed", "placement", "episodes_duplicate", "episodes_overflow")
     class RejectedByReasonEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -146,6 +174,13 @@ class Status(_message.Message):
         key: str
         value: float
         def __init__(self, key: _Optional[str] = ..., value: _Optional[float] = ...) -> None: ...
+    class PlacementEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: Placement
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[_Union[Placement, _Mapping]] = ...) -> None: ...
     VERSION_FIELD_NUMBER: _ClassVar[int]
     ENV_STEPS_FIELD_NUMBER: _ClassVar[int]
     TRAINED_ENV_STEPS_FIELD_NUMBER: _ClassVar[int]
@@ -165,6 +200,11 @@ class Status(_message.Message):
     POLICY_SUCCESS_FIELD_NUMBER: _ClassVar[int]
     MEAN_POLICY_LAG_FIELD_NUMBER: _ClassVar[int]
     TARGET_SCENES_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_ABANDONED_FIELD_NUMBER: _ClassVar[int]
+    REMOVED_FIELD_NUMBER: _ClassVar[int]
+    PLACEMENT_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_DUPLICATE_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_OVERFLOW_FIELD_NUMBER: _ClassVar[int]
     version: int
     env_steps: int
     trained_env_steps: int
@@ -184,7 +224,12 @@ class Status(_message.Message):
     policy_success: _containers.ScalarMap[str, float]
     mean_policy_lag: float
     target_scenes: int
-    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ...) -> None: ...
+    episodes_abandoned: int
+    removed: _containers.RepeatedCompositeFieldContainer[RemovedWorker]
+    placement: _containers.MessageMap[str, Placement]
+    episodes_duplicate: int
+    episodes_overflow: int
+    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ..., episodes_abandoned: _Optional[int] = ..., removed: _Optional[_Iterable[_Union[RemovedWorker, _Mapping]]] = ..., placement: _Optional[_Mapping[str, Placement]] = ..., episodes_duplicate: _Optional[int] = ..., episodes_overflow: _Optional[int] = ...) -> None: ...
 
 class ScaleRequest(_message.Message):
     __slots__ = ("scenes",)

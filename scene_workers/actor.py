@@ -9,10 +9,9 @@ from typing import Any
 
 import ray
 
-import envs
+from learner.actor import where
 from learner.config import TrainConfig
-from learner.trainer import build_problem, opponent_pool
-from scene_workers.client import SceneClient
+from scene_workers.standalone import make_scene_client
 
 
 class SceneWorkerActor:
@@ -20,11 +19,7 @@ class SceneWorkerActor:
         self, scene_id: int, address: str, token: str, cfg_dict: dict[str, Any], tls_ca: str = ""
     ):
         cfg = TrainConfig.from_dict(cfg_dict)
-        problem = build_problem(cfg)
-        env = envs.make(cfg.env, **cfg.env_config)
-        self.client = SceneClient(
-            env, problem.mapping, scene_id, cfg.seed, address, token, tls_ca, **opponent_pool(cfg)
-        )
+        self.client = make_scene_client(cfg, scene_id, address, token, tls_ca)
         self.result: dict[str, Any] | None = None
         self.error: str | None = None
         self._thread = threading.Thread(target=self._run, daemon=True, name="scene")
@@ -43,10 +38,18 @@ class SceneWorkerActor:
             "error": self.error,
             "node_id": ray.get_runtime_context().get_node_id(),
             "pid": __import__("os").getpid(),
+            # episodes started so far, numbered across restarts (a scaled-away worker's
+            # count of abandoned episodes is this minus what the learner received)
+            "episode_index": self.client.runner.episode_index,
         }
 
+    def where(self) -> dict[str, Any]:
+        """The node, host and pid of this worker (the run's placement record)."""
+        return where()
+
     def stop(self, timeout: float = 30.0) -> dict[str, Any]:
-        """Finish the current episode, push it, and stop."""
+        """Finish the current episode, push it, and stop; the stats after at most
+        ``timeout`` seconds (``done`` False: it was still at it, and will be killed)."""
         self.client.stop()
         self._thread.join(timeout)
         return self.stats()

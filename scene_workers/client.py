@@ -5,16 +5,23 @@ Three threads: the scene loop (plays episodes with the newest actors it has,
 picking up new weights between episodes), the weights stream (keeps the newest
 published version), and the push stream (sends finished episodes). Episodes
 wait in a small queue; when the learner is slow the queue fills and the scene
-waits (backpressure, no unbounded memory). If the connection drops, both
-streams reconnect with exponential backoff and the last episodes are sent again;
-the learner drops the ones it already has (same incarnation and index), so
-nothing is trained twice.
+waits (backpressure, no unbounded memory).
+
+Delivery: a push call carries at most ``ack_every`` episodes (or ``ack_seconds``
+of them) and then ends; its reply says the learner has taken every one of them.
+Until then they stay unacknowledged. If the connection drops, both streams
+retry with exponential backoff until the learner answers again, and the next
+push call sends every unacknowledged episode first; the learner drops the ones
+it already has (same incarnation and index), so nothing is lost or trained twice.
+(A fixed window of the last few episodes is not enough: gRPC and the kernel hold
+tens of sent episodes in their buffers when a connection breaks.) The reader
+gRPC keeps for a failed call may still wait on the queue; it takes nothing once
+a newer call started (``_attempt``).
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 import uuid
@@ -29,7 +36,6 @@ from learner.wire import decode_weights, encode_episode
 from scene_workers.runner import SceneRunner
 
 log = logging.getLogger(__name__)
-_END = object()
 RETRYABLE = (
     grpc.StatusCode.UNAVAILABLE,
     grpc.StatusCode.DEADLINE_EXCEEDED,
@@ -63,7 +69,8 @@ class SceneClient:
         tls_ca: str = "",
         worker_id: str | None = None,
         queue_size: int = 1,
-        resend: int = 16,
+        ack_every: int = 64,
+        ack_seconds: float = 2.0,
         connect_timeout: float = 120.0,
         **runner_kwargs: Any,
     ):
@@ -76,21 +83,28 @@ class SceneClient:
         self.stop_event = threading.Event()
         self.done = threading.Event()
         self.finish = threading.Event()  # stop after the current episode, pushing it
-        self._queue: queue.Queue = queue.Queue(maxsize=queue_size)
-        self._inflight: deque = deque(maxlen=resend)
+        # played episodes not yet taken by a push call, at most queue_size of them
+        self._outbox: deque = deque()
+        self._queue_size = queue_size
+        self._closed = False  # no more episodes: the push call ends when the outbox is empty
+        self._attempt = 0  # the current push call; the readers of older ones take nothing
+        self._unacked: list = []  # taken by push calls whose reply has not come
+        self.ack_every, self.ack_seconds = ack_every, ack_seconds
         self._pending = None  # newest pb.Weights not yet applied
         self._lock = threading.Lock()
         self._version_seen = threading.Condition(self._lock)
+        self._outbox_changed = threading.Condition(self._lock)
         self._latest_version = -1
         self._paused_at: int | None = None  # the buffer was full at this version: wait for more
         self._have_weights = threading.Event()
         self.connect_timeout = connect_timeout
-        # episodes: played to the end; pushed: handed to a push stream (re-sends included);
-        # accepted / stale: what the learner's replies counted
+        # episodes: played to the end; pushed: handed to a push call (once each); resent:
+        # handed again after a failed call; accepted / stale / overflow: the replies' counts
         self.stats: dict[str, Any] = {
             "episodes": 0,
             "env_steps": 0,
             "pushed": 0,
+            "resent": 0,
             "accepted": 0,
             "overflow": 0,
             "stale": 0,
@@ -139,45 +153,93 @@ class SceneClient:
                 self.stats["reconnects"] += 1
             backoff.wait(self.stop_event)
 
-    def _messages(self):
-        for msg in list(self._inflight):
-            yield msg
-        while True:
-            msg = self._queue.get()
-            if msg is _END:
-                return
-            self._inflight.append(msg)
+    def _messages(self, attempt: int):
+        """The request iterator of push call ``attempt``: the unacknowledged episodes, then
+        new ones, until it carried ``ack_every`` (or ``ack_seconds`` went by with at least
+        one), the outbox closed empty, or the call failed (a newer attempt started)."""
+        with self._lock:
+            carried = list(self._unacked)
+        self.stats["resent"] += len(carried)
+        yield from carried
+        deadline = time.monotonic() + self.ack_seconds
+        while len(carried) < self.ack_every:
+            with self._lock:
+                while not self._outbox and not self._closed and self._attempt == attempt:
+                    if carried and time.monotonic() >= deadline:
+                        return  # end the call: its reply acknowledges what it carried
+                    self._outbox_changed.wait(0.1 if carried else 0.5)
+                if self._attempt != attempt or not self._outbox:
+                    return  # the reader of a failed call, or all sent
+                msg = self._outbox.popleft()
+                self._unacked.append(msg)
+                self._outbox_changed.notify_all()
+            carried.append(msg)
             self.stats["pushed"] += 1
             yield msg
 
     def _push_loop(self) -> None:
         backoff = Backoff()
         while True:
+            with self._lock:
+                if self._closed and not self._outbox and not self._unacked:
+                    return  # everything played was acknowledged
+                attempt = self._attempt
             try:
-                summary = self.client.push(self._messages())
-                self.stats["accepted"] += summary.accepted
-                self.stats["stale"] += summary.stale
-                self.stats["overflow"] += summary.overflow
-                return  # the queue ended: all sent
+                summary = self.client.push(self._messages(attempt))
             except grpc.RpcError as err:
+                with self._lock:
+                    self._attempt += 1  # its reader, if still waiting, takes nothing more
+                    self._outbox_changed.notify_all()
                 code = err.code()
                 if code in RETRYABLE and not self.stop_event.is_set():
                     self.stats["reconnects"] += 1
-                    backoff.wait(self.stop_event)
+                    self._reach_learner(backoff)
                     continue
                 if self.stop_event.is_set() and code in RETRYABLE:
                     return
                 # refused (INVALID_ARGUMENT, RESOURCE_EXHAUSTED, UNAUTHENTICATED): the
-                # episode that caused it is lost; go on with the next ones
+                # episode that caused it is lost, and those after it in that call
                 self.stats["refused"] += 1
                 log.warning(
                     "%s: learner refused an episode: %s %s", self.worker_id, code, err.details()
                 )
-                self._inflight.clear()
+                with self._lock:
+                    self._unacked.clear()
                 if code == grpc.StatusCode.UNAUTHENTICATED:
                     self.stop_event.set()
                     return
                 backoff.wait(self.stop_event)
+                continue
+            with self._lock:
+                self._attempt += 1
+                self._unacked.clear()  # the reply: the learner took every one of them
+            self.stats["accepted"] += summary.accepted
+            self.stats["stale"] += summary.stale
+            self.stats["overflow"] += summary.overflow
+
+    def _reach_learner(self, backoff: Backoff) -> None:
+        """After a failed push call: wait, growing the delay, until the learner answers a
+        status call; then the next outage starts from the first delay again."""
+        while not self.stop_event.is_set():
+            backoff.wait(self.stop_event)
+            try:
+                self.client.status(timeout=5.0)
+            except grpc.RpcError as err:
+                if err.code() not in RETRYABLE:
+                    return  # the push call says what is wrong
+                self.stats["reconnects"] += 1
+                continue
+            backoff.reset()
+            return
+
+    def _put(self, msg) -> None:
+        """Hand a played episode to the push thread; wait while the outbox is full."""
+        with self._lock:
+            while len(self._outbox) >= self._queue_size and not self.stop_event.is_set():
+                self._outbox_changed.wait(0.2)
+            if not self.stop_event.is_set():
+                self._outbox.append(msg)
+                self._outbox_changed.notify_all()
 
     # -- the scene loop -------------------------------------------------------
     def _start_index(self) -> int:
@@ -234,20 +296,11 @@ class SceneClient:
                 ep = self.runner.run_episode()
                 self.stats["episodes"] += 1
                 self.stats["env_steps"] += ep.num_steps
-                msg = encode_episode(ep, self.incarnation, index)
-                while not self.stop_event.is_set():
-                    try:
-                        self._queue.put(msg, timeout=0.2)
-                        break
-                    except queue.Full:
-                        continue
+                self._put(encode_episode(ep, self.incarnation, index))
         finally:
-            while threads[1].is_alive():
-                try:
-                    self._queue.put(_END, timeout=0.2)
-                    break
-                except queue.Full:
-                    continue
+            with self._lock:
+                self._closed = True
+                self._outbox_changed.notify_all()
             threads[1].join(timeout=10)
             self.stop_event.set()
             threads[0].join(timeout=2)

@@ -38,6 +38,7 @@ def test_bad_flags(argv, field, tmp_path, capsys):
         ("ppo: [1, 2]", "ppo"),
         ("- just a list", "--config"),
         ("ppo: {gamma: 1.5}", "ppo.gamma"),
+        ("runtime: {autoscale_min: 3, autoscale_max: 1}", "runtime.autoscale_min"),
     ],
 )
 def test_bad_config_file(yaml_text, field, tmp_path, capsys):
@@ -105,3 +106,41 @@ def test_address_reaches_the_launcher(tmp_path, monkeypatch):
     code = main(["train", "--address", "auto", "--scenes", "3", "--out", str(tmp_path / "r")])
     assert code == 0
     assert seen["address"] == "auto" and seen["scenes"] == 3 and seen["resume"] is False
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--autoscale", "8:1"], "--autoscale"),
+        (["--autoscale", "0:4"], "--autoscale"),
+        (["--autoscale", "4"], "--autoscale"),
+        (["--autoscale", "one:two"], "--autoscale"),
+        (["--autoscale", "1:"], "--autoscale"),
+        (["--autoscale", "1:4", "--serial"], "--autoscale"),
+        (["--autoscale", "2:4", "--scenes", "8"], "--scenes"),
+    ],
+)
+def test_bad_autoscale(argv, field, tmp_path, capsys):
+    code = main(["train", "--out", str(tmp_path / "r"), *argv])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("mpo train: error: ")
+    assert field in err[0]
+    assert not (tmp_path / "r").exists()
+
+
+def test_autoscale_reaches_the_config(tmp_path, monkeypatch):
+    import learner.launch
+
+    seen = {}
+
+    def fake_launch(cfg, out, **kwargs):
+        rt = cfg.runtime
+        seen.update(scenes=cfg.scenes, lo=rt.autoscale_min, hi=rt.autoscale_max)
+        return {"env_steps": 0, "updates": 0, "wall_seconds": 0.0, "eval_episodes": 0}
+
+    monkeypatch.setattr(learner.launch, "launch", fake_launch)
+    assert main(["train", "--autoscale", "2:6", "--out", str(tmp_path / "r")]) == 0
+    assert seen == {"scenes": 2, "lo": 2, "hi": 6}  # it starts at MIN
+    assert main(["train", "--autoscale", "2:6", "--scenes", "5", "--out", str(tmp_path / "s")]) == 0
+    assert seen["scenes"] == 5

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import envs
 from learner.algo import make_algorithm
 from learner.config import TrainConfig
@@ -9,6 +11,7 @@ from learner.core import LearnerCore
 from learner.rundir import RunDir
 from learner.trainer import build_problem
 from scene_workers.runner import SceneRunner
+from tests.learner.toy_env import WalkEnv
 
 TOY = "tests.learner.toy_env:WalkEnv"
 
@@ -48,3 +51,16 @@ def counts_add_up(status: dict) -> bool:
     """Every received episode ended as exactly one of the learner's outcomes."""
     parts = ("trained", "stale", "rejected", "duplicate", "overflow", "buffered")
     return status["episodes_received"] == sum(status[f"episodes_{p}"] for p in parts)
+
+
+class SlowWalkEnv(WalkEnv):
+    """The toy walk with a pause in each step, so that an episode lasts long enough for a
+    worker to be stopped in the middle of one."""
+
+    def __init__(self, step_seconds: float = 0.02, max_steps: int = 40, goal: int = 3):
+        super().__init__(max_steps=max_steps, goal=goal)
+        self.step_seconds = step_seconds
+
+    def step(self, actions):
+        time.sleep(self.step_seconds)
+        return super().step(actions)

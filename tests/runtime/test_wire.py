@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from learner.validate import Rejected, validate_episode
-from learner.wire import WireError, decode_episode, decode_weights, encode_episode, encode_weights
+from learner.wire import (
+    WireError,
+    decode_episode,
+    decode_weights,
+    encode_episode,
+    encode_weights,
+    parse_episode,
+)
 from protos import mpo_pb2 as pb
 from tests.runtime.helpers import toy_core, toy_episodes
 
@@ -47,6 +54,25 @@ def test_weights_round_trip(tmp_path):
             np.testing.assert_array_equal(back[pid].arrays[name], array)
 
 
+def _no_bytes(t: pb.Tensor, shape: list[int]) -> None:
+    t.shape[:] = shape
+    t.data = b""
+
+
+def _set_bytes(t: pb.Tensor, value: int) -> None:
+    t.data = bytes([value]) * len(t.data)
+
+
+def test_bytes_that_are_no_episode(tmp_path):
+    _, msg = _msg(tmp_path)
+    data = msg.SerializeToString()
+    assert parse_episode(data) == msg
+    for bad in (data[: len(data) // 2], b"\xff\xff\xff"):
+        with pytest.raises(WireError) as err:
+            parse_episode(bad)
+        assert err.value.reason == "undecodable"
+
+
 def _msg(tmp_path):
     core = toy_core(tmp_path)
     return core, encode_episode(toy_episodes(core, 1)[0], "inc", 0)
@@ -62,6 +88,9 @@ def _msg(tmp_path):
         (lambda m: setattr(m.trajectories[0].rewards, "dtype", "complex128"), "bad_dtype"),
         (lambda m: m.trajectories[0].obs.shape.__setitem__(0, -1), "bad_shape"),
         (lambda m: m.trajectories.append(m.trajectories[0]), "duplicate_agent"),
+        # numpy refuses the size of this shape, though it holds no element
+        (lambda m: _no_bytes(m.trajectories[0].obs, [0, 2**62, 2**62]), "bad_shape"),
+        (lambda m: _set_bytes(m.trajectories[0].terminated, 2), "bad_bool"),
     ],
 )
 def test_undecodable(tmp_path, mutate, reason):
