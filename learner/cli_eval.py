@@ -84,8 +84,8 @@ def add_parsers(sub) -> None:
         "eval",
         help="play N episodes between chosen sides; success rates with 95 %% intervals",
         description="Play episodes between sides (runs, checkpoints, scripted) and report "
-        "each agent's success rate with its Wilson 95 %% interval, outcomes and mean return.",
-        epilog=__doc__.split("\n\n")[2],
+        "each agent's success rate with its Wilson 95 % interval, outcomes and mean return.",
+        epilog=__doc__.split("\n\n")[2].replace("``", ""),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     ev.add_argument("seats", nargs="+", metavar="SEAT=SIDE")

@@ -13,6 +13,7 @@ from learner.cli import main
         (["--scenes", "-2"], "--scenes"),
         (["--steps", "0"], "--steps"),
         (["--scenes", "two"], "--scenes"),
+        (["--scene", "3"], "--scene"),  # no prefix matching: a misspelt flag is an error
     ],
 )
 def test_bad_flags(argv, field, tmp_path, capsys):
