@@ -10,6 +10,7 @@ trajectory plots in the manner of the paper's Fig 10, and a GIF of one episode.
 from __future__ import annotations
 
 import json
+import os
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -26,11 +27,23 @@ SCRIPTED = Side("scripted")
 
 def _label(exp: dict[str, Any], run) -> str:
     """A group's name in tables and legends: the method, or M when M varies."""
+    scenes = f"M {run.scenes}"
     if len(exp["scenes"]) > 1 and len(exp["methods"]) == 1:
-        return f"M={run.scenes}"
+        return scenes
     if len(exp["scenes"]) > 1:
-        return f"{run.method} M={run.scenes}"
+        return f"{run.method} {scenes}"
     return run.method
+
+
+def _rel(path) -> str:
+    """A run's path as the printed commands and the JSON should show it: relative to the
+    working directory when it lies below it (no machine paths in results)."""
+    try:
+        return (
+            os.path.relpath(path) if Path(path).resolve().is_relative_to(Path.cwd()) else str(path)
+        )
+    except ValueError:
+        return str(path)
 
 
 def _call(argv: list[str]) -> None:
@@ -98,11 +111,11 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
             first.setdefault(run.method, run)
         argv = [
             "crossplay",
-            *(f"{m}={r.path}" for m, r in first.items()),
+            *(f"{m}={_rel(r.path)}" for m, r in first.items()),
             "--episodes",
             str(episodes),
             "--out",
-            str(out),
+            _rel(out),
         ]
         _call(argv)
 
@@ -143,10 +156,48 @@ def eval_markdown(exp: dict[str, Any], summary: dict[str, Any], runs: list) -> s
     return "\n".join(lines) + "\n"
 
 
+def learning_speed(exp: dict[str, Any], runs: list, out: Path, window: int = 5) -> None:
+    """Per run: the first update (and env step) at which the row agent's training return,
+    as a rolling mean over ``window`` updates, reaches the experiment's ``speed_level``."""
+    from learner.rundir import RunDir
+
+    level = exp.get("speed_level")
+    if level is None:
+        return
+    row = DUELS[exp["env"]][0]
+    key = f"{row}/charts/episodic_return"
+    table = {}
+    for run in runs:
+        rows = [r for r in RunDir(run.path, tensorboard=False).metrics() if key in r]
+        returns = np.array([r[key] for r in rows])
+        smooth = np.convolve(returns, np.ones(window) / window, "valid")
+        hit = np.flatnonzero(smooth >= level)
+        at = rows[hit[0] + window - 1] if hit.size else None
+        table[run.label] = {
+            "group": _label(exp, run),
+            "updates": at["updates"] if at else None,
+            "env_steps": at["charts/env_steps"] if at else None,
+        }
+    lines = [
+        f"First update at which the {row}'s training return (mean of {window} updates) "
+        f"reaches {level}:",
+        "",
+        "| run | group | updates | env steps |",
+        "|---|---|---|---|",
+    ]
+    for label, t in table.items():
+        steps = f"{t['env_steps']:,}" if t["env_steps"] is not None else "never"
+        lines.append(f"| {label} | {t['group']} | {t['updates'] or 'never'} | {steps} |")
+    (out / "speed.json").write_text(json.dumps({"level": level, "runs": table}, indent=2))
+    (out / "speed.md").write_text("\n".join(lines) + "\n")
+    print((out / "speed.md").read_text())
+
+
 def draw_figures(exp: dict[str, Any], runs: list, out: Path, _mpo) -> None:
+    learning_speed(exp, runs, out)
     groups: dict[str, list[str]] = defaultdict(list)
     for run in runs:
-        groups[_label(exp, run)].append(str(run.path))
+        groups[_label(exp, run)].append(_rel(run.path))
     xs = "updates,env_steps,time" if len(exp["scenes"]) > 1 else "env_steps,time"
     size = "2100x900" if len(exp["scenes"]) > 1 else "1600x900"
     _call(
@@ -161,7 +212,7 @@ def draw_figures(exp: dict[str, Any], runs: list, out: Path, _mpo) -> None:
             "--title",
             exp["title"],
             "--out",
-            str(out / "curves.png"),
+            _rel(out / "curves.png"),
         ]
     )
     if exp["env"] != "usv":
@@ -179,15 +230,15 @@ def draw_figures(exp: dict[str, Any], runs: list, out: Path, _mpo) -> None:
     for attacker, defender in pairs:
         a, d = _tag(exp, attacker), _tag(exp, defender)
         seats = [
-            f"attacker={attacker.path if attacker else 'scripted'}",
-            f"defender={defender.path if defender else 'scripted'}",
+            f"attacker={_rel(attacker.path) if attacker else 'scripted'}",
+            f"defender={_rel(defender.path) if defender else 'scripted'}",
         ]
         title = f"{a} attacker vs {d} defender (episode 0)"
         png = out / f"trajectory-{a}-attacker-vs-{d}-defender.png"
-        _call(["plot", "trajectory", *seats, "--title", title, "--out", str(png)])
+        _call(["plot", "trajectory", *seats, "--title", title, "--out", _rel(png)])
     gif = out / f"episode-{_tag(exp, lead)}.gif"
-    _call(["plot", "video", str(lead.path), "--every", "2", "--out", str(gif)])
+    _call(["plot", "video", _rel(lead.path), "--every", "2", "--out", _rel(gif)])
 
 
 def _tag(exp: dict[str, Any], run) -> str:
-    return "scripted" if run is None else _label(exp, run).replace(" ", "_").replace("=", "")
+    return "scripted" if run is None else _label(exp, run).replace(" ", "")

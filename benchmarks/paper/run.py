@@ -47,6 +47,7 @@ KEYS = {
     "steps_per_round",
     "train",
     "crossplay",
+    "speed_level",
 }
 
 

@@ -12,3 +12,4 @@ steps: 1000000        # env steps per run (times --budget); ~72 min for the 9 ru
 per_scene: false      # steps and steps_per_round are per run, whatever M
 train: {}             # TrainConfig settings shared by every run
 crossplay: true       # attacker of each method against the defender of each method
+speed_level: 3.0     # figures: the first update at which the attacker's training return reaches this

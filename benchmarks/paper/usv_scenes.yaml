@@ -14,3 +14,4 @@ per_scene: true
 steps_per_round: 1024 # per scene
 train: {}
 crossplay: false
+speed_level: 3.0     # figures: the first update at which the attacker's training return reaches this
