@@ -85,7 +85,7 @@ def policy_keys(runs: list[list[dict[str, Any]]]) -> list[str]:
     return sorted(keys)
 
 
-def _merge_members(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+def merge_members(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Rows with ``<base>/charts/...`` as the mean over population members."""
     out = []
     for r in rows:
@@ -110,7 +110,7 @@ def plot_curves(
     ``xs`` (env steps, wall-clock, updates); one line per group (a method, an M) = the
     mean over its runs (seeds), the min-max band shaded, as in the paper's Figs 6-9."""
     path = Path(path)
-    groups = {label: [_merge_members(rows) for rows in runs] for label, runs in groups.items()}
+    groups = {label: [merge_members(rows) for rows in runs] for label, runs in groups.items()}
     pids = policy_keys([rows for runs in groups.values() for rows in runs])
     dpi = 100
     nrows = max(len(pids), 1)

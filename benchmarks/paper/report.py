@@ -159,6 +159,7 @@ def eval_markdown(exp: dict[str, Any], summary: dict[str, Any], runs: list) -> s
 def learning_speed(exp: dict[str, Any], runs: list, out: Path, window: int = 5) -> None:
     """Per run: the first update (and env step) at which the row agent's training return,
     as a rolling mean over ``window`` updates, reaches the experiment's ``speed_level``."""
+    from learner.plots import merge_members
     from learner.rundir import RunDir
 
     level = exp.get("speed_level")
@@ -168,7 +169,8 @@ def learning_speed(exp: dict[str, Any], runs: list, out: Path, window: int = 5) 
     key = f"{row}/charts/episodic_return"
     table = {}
     for run in runs:
-        rows = [r for r in RunDir(run.path, tensorboard=False).metrics() if key in r]
+        metrics = merge_members(RunDir(run.path, tensorboard=False).metrics())
+        rows = [r for r in metrics if key in r]
         returns = np.array([r[key] for r in rows])
         smooth = np.convolve(returns, np.ones(window) / window, "valid")
         hit = np.flatnonzero(smooth >= level)

@@ -92,7 +92,7 @@ def plan(exp: dict[str, Any], budget: float, runs_dir: Path) -> list[Run]:
         config = {
             **(exp.get("train") or {}),
             "env": exp["env"],
-            "algo": opts["algo"],
+            **opts,  # the method: its algo and any other TrainConfig settings
             "scenes": scenes,
             "seed": seed,
             "steps": int(exp["steps"] * budget * factor),
