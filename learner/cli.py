@@ -19,37 +19,9 @@ from typing import Any
 import yaml
 
 from learner import cli_eval
+from learner.cli_types import non_negative_float, non_negative_int, positive_int
 from learner.config import ALGOS, ConfigError, TrainConfig, merge
 from scene_workers import cli as scene_cli
-
-
-def _int_at_least(minimum: int, wanted: str):
-    """An argparse type: an integer (``1_000`` allowed) of at least ``minimum``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text.replace("_", ""))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {wanted}, got {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"expected {wanted}, got {text!r}")
-        return value
-
-    return parse
-
-
-_positive_int = _int_at_least(1, "a positive integer")
-_non_negative_int = _int_at_least(0, "an integer >= 0")
-
-
-def _non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,13 +42,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--algo", choices=ALGOS, help="mpo (default), ippo or maddpg")
     train.add_argument(
         "--scenes",
-        type=_positive_int,
+        type=positive_int,
         help="M parallel scenes (default: 4 serial, the CPU count distributed)",
     )
-    train.add_argument(
-        "--steps", type=_positive_int, help="budget in env steps (default 1,000,000)"
-    )
-    train.add_argument("--seed", type=_non_negative_int, help="run seed (default 0)")
+    train.add_argument("--steps", type=positive_int, help="budget in env steps (default 1,000,000)")
+    train.add_argument("--seed", type=non_negative_int, help="run seed (default 0)")
     train.add_argument("--out", type=Path, help="run directory (default runs/<env>-<algo>-s<seed>)")
     train.add_argument("--config", type=Path, help="YAML file of TrainConfig settings")
     train.add_argument(
@@ -87,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--eval-episodes",
-        type=_non_negative_int,
+        type=non_negative_int,
         help="evaluation episodes per agent at the start and the end",
     )
     train.add_argument(
@@ -96,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--learner-gpus",
-        type=_non_negative_float,
+        type=non_negative_float,
         metavar="N",
         help="GPUs for the learner actor (its torch device becomes cuda)",
     )
@@ -114,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     scale = sub.add_parser("scale", help="add or remove scene workers of a running run")
     scale.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
     scale.add_argument(
-        "--scenes", type=_non_negative_int, required=True, help="wanted scene workers"
+        "--scenes", type=non_negative_int, required=True, help="wanted scene workers"
     )
     cli_eval.add_parsers(sub)
     scene_cli.add_parser(sub)

@@ -17,41 +17,12 @@ from __future__ import annotations
 import argparse
 import glob
 import json
-import re
 import time
 from pathlib import Path
 from typing import Any
 
+from learner.cli_types import non_negative_int, pixels, positive_int
 from learner.config import ConfigError
-
-SIZE_RE = re.compile(r"(\d{2,5})x(\d{2,5})")
-
-
-def _size(text: str) -> tuple[int, int]:
-    m = SIZE_RE.fullmatch(text)
-    if not m:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, got {text!r}")
-    return int(m.group(1)), int(m.group(2))
-
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text.replace("_", ""))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
-
-
-def _non_negative(text: str) -> int:
-    try:
-        value = int(text.replace("_", ""))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
 
 
 def _match_flags(p: argparse.ArgumentParser, episodes: bool = True) -> None:
@@ -62,18 +33,20 @@ def _match_flags(p: argparse.ArgumentParser, episodes: bool = True) -> None:
         metavar="SIDE",
         help="who plays the seats nobody names (default scripted)",
     )
-    p.add_argument("--seed", type=_non_negative, default=0, help="match seed (default 0)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="match seed (default 0)")
     p.add_argument(
         "--member",
-        type=_non_negative,
+        type=non_negative_int,
         default=0,
         help="population member of the runs that plays (default 0)",
     )
     if episodes:
-        p.add_argument("--episodes", type=_positive, default=1000, help="episodes (default 1000)")
+        p.add_argument(
+            "--episodes", type=positive_int, default=1000, help="episodes (default 1000)"
+        )
         p.add_argument(
             "--workers",
-            type=_positive,
+            type=positive_int,
             default=None,
             help="parallel Ray workers (default: the CPU count; 1: no Ray)",
         )
@@ -103,12 +76,12 @@ def add_parsers(sub) -> None:
     cp.add_argument("--env", help="the env (default: the one the runs were trained on)")
     cp.add_argument("--row-agent", help="the row agent (usv: attacker, soccer: blue_striker)")
     cp.add_argument("--col-agent", help="the column agent (usv: defender, soccer: red_goalie)")
-    cp.add_argument("--episodes", type=_positive, default=1000, help="episodes per cell (1000)")
-    cp.add_argument("--seed", type=_non_negative, default=0)
-    cp.add_argument("--member", type=_non_negative, default=0)
-    cp.add_argument("--workers", type=_positive, default=None)
+    cp.add_argument("--episodes", type=positive_int, default=1000, help="episodes per cell (1000)")
+    cp.add_argument("--seed", type=non_negative_int, default=0)
+    cp.add_argument("--member", type=non_negative_int, default=0)
+    cp.add_argument("--workers", type=positive_int, default=None)
     cp.add_argument("--out", type=Path, default=Path("crossplay"), help="folder (crossplay/)")
-    cp.add_argument("--size", type=_size, default=(800, 640), help="heatmap pixels (800x640)")
+    cp.add_argument("--size", type=pixels, default=(800, 640), help="heatmap pixels (800x640)")
 
     pl = sub.add_parser("plot", help="learning curves, a trajectory plot, an episode video")
     kinds = pl.add_subparsers(dest="plot", required=True, metavar="WHAT")
@@ -120,8 +93,8 @@ def add_parsers(sub) -> None:
     )
     cu.add_argument("groups", nargs="+", metavar="LABEL=RUN[,RUN...]")
     cu.add_argument("--out", type=Path, default=Path("curves.png"))
-    cu.add_argument("--size", type=_size, default=(1600, 900), help="pixels (1600x900)")
-    cu.add_argument("--smooth", type=_positive, default=5, help="rolling mean over N updates")
+    cu.add_argument("--size", type=pixels, default=(1600, 900), help="pixels (1600x900)")
+    cu.add_argument("--smooth", type=positive_int, default=5, help="rolling mean over N updates")
     cu.add_argument("--title", default="")
     cu.add_argument(
         "--x",
@@ -131,17 +104,19 @@ def add_parsers(sub) -> None:
     tr = kinds.add_parser("trajectory", help="both boats' paths of one episode, seen from above")
     tr.add_argument("seats", nargs="+", metavar="SEAT=SIDE")
     _match_flags(tr, episodes=False)
-    tr.add_argument("--episode", type=_non_negative, default=0, help="episode index of the match")
+    tr.add_argument(
+        "--episode", type=non_negative_int, default=0, help="episode index of the match"
+    )
     tr.add_argument("--out", type=Path, default=Path("trajectory.png"))
-    tr.add_argument("--size", type=_size, default=(800, 800))
+    tr.add_argument("--size", type=pixels, default=(800, 800))
     tr.add_argument("--title", default="")
     vi = kinds.add_parser("video", help="one episode rendered offscreen, as a GIF")
     vi.add_argument("seats", nargs="+", metavar="SEAT=SIDE")
     _match_flags(vi, episodes=False)
-    vi.add_argument("--episode", type=_non_negative, default=0)
+    vi.add_argument("--episode", type=non_negative_int, default=0)
     vi.add_argument("--out", type=Path, default=Path("episode.gif"))
-    vi.add_argument("--fps", type=_positive, default=10, help="GIF frames per second (10)")
-    vi.add_argument("--every", type=_positive, default=2, help="keep every Nth frame (2)")
+    vi.add_argument("--fps", type=positive_int, default=10, help="GIF frames per second (10)")
+    vi.add_argument("--every", type=positive_int, default=2, help="keep every Nth frame (2)")
 
 
 COMMANDS = ("eval", "crossplay", "plot")
@@ -282,6 +257,19 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     atomic_write_bytes(path, json.dumps(data, indent=2).encode())
 
 
+def named_items(items: list[str], wanted: str) -> list[tuple[str, str]]:
+    """``NAME=VALUE`` arguments as pairs, each name once (split at the first ``=``)."""
+    pairs: list[tuple[str, str]] = []
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name or not value:
+            raise ConfigError(f"{item!r}: expected {wanted}")
+        if name in dict(pairs):
+            raise ConfigError(f"{name!r}: named twice")
+        pairs.append((name, value))
+    return pairs
+
+
 # -- mpo crossplay -------------------------------------------------------------
 
 
@@ -293,12 +281,7 @@ def cmd_crossplay(args: argparse.Namespace) -> int:
     from learner.stats import SCRIPTED
 
     methods: dict[str, Side] = {}
-    for item in args.methods:
-        name, sep, spec = item.partition("=")
-        if not sep or not name or not spec:
-            raise ConfigError(f"{item!r}: expected NAME=RUN (e.g. mpo=runs/a)")
-        if name in methods:
-            raise ConfigError(f"{name!r}: named twice")
+    for name, spec in named_items(args.methods, "NAME=RUN (e.g. mpo=runs/a)"):
         if name == SCRIPTED and spec != SCRIPTED:
             raise ConfigError("'scripted' is the name of the scripted players; pick another")
         methods[name] = load_side(spec, args.member)
@@ -310,8 +293,9 @@ def cmd_crossplay(args: argparse.Namespace) -> int:
     cells, matches = crossplay.matches(
         methods, env, env_config, agents, row, col, args.episodes, args.seed
     )
-    for m in matches[:1] + [m for m in matches if m.sides[row] is not m.sides[col]][:1]:
-        _check_seats(env, env_config, m.sides)
+    for m in matches:  # the diagonal holds every method in both seats: check those
+        if m.sides[row] is m.sides[col]:
+            _check_seats(env, env_config, m.sides)
     start = time.perf_counter()
     results = play_matches(matches, args.workers)
     names = list(dict.fromkeys([r for r, _ in cells]))
@@ -353,10 +337,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     from learner.rundir import RunDir
 
     groups: dict[str, list] = {}
-    for item in args.groups:
-        label, sep, spec = item.partition("=")
-        if not sep or not label or not spec:
-            raise ConfigError(f"{item!r}: expected LABEL=RUN[,RUN...]")
+    for label, spec in named_items(args.groups, "LABEL=RUN[,RUN...]"):
         groups[label] = [RunDir(p, tensorboard=False).metrics() for p in expand_runs(spec)]
         if not any(groups[label]):
             raise ConfigError(f"{label}: its runs have no metrics yet")

@@ -41,8 +41,9 @@ def run_token(run_dir: Path) -> str:
     return token
 
 
-def init_ray(address: str | None) -> bool:
-    """Connect to ``address`` or start an embedded instance; True if we started it."""
+def init_ray(address: str | None, num_cpus: int | None = None, dashboard: bool = True) -> bool:
+    """Connect to ``address`` (or ``RAY_ADDRESS``) or start an embedded instance with
+    ``num_cpus`` CPUs (default: all); True if we started it."""
     if ray.is_initialized():
         return False
     if address is None and os.environ.get("RAY_ADDRESS"):
@@ -53,7 +54,8 @@ def init_ray(address: str | None) -> bool:
     # workers import user env factories ("pkg.module:Env") from the driver's directory
     path = os.pathsep.join(p for p in (os.getcwd(), os.environ.get("PYTHONPATH", "")) if p)
     ray.init(
-        include_dashboard=True,
+        num_cpus=num_cpus,
+        include_dashboard=dashboard,
         log_to_driver=False,
         configure_logging=False,
         runtime_env={"env_vars": {"PYTHONPATH": path}},

@@ -44,18 +44,10 @@ def play_matches(matches: list[Match], workers: int | None = None) -> list[dict[
         return [play(m.env, m.env_config, m.sides, m.episodes, m.seed) for m in matches]
     import ray
 
-    started = False
-    if not ray.is_initialized():
-        # workers import user env factories ("pkg.module:Env") from this directory
-        path = os.pathsep.join(p for p in (os.getcwd(), os.environ.get("PYTHONPATH", "")) if p)
-        ray.init(
-            num_cpus=workers,
-            include_dashboard=False,
-            log_to_driver=False,
-            configure_logging=False,
-            runtime_env={"env_vars": {"PYTHONPATH": path}},
-        )
-        started = True
+    from learner.launch import init_ray
+
+    # the running Ray, RAY_ADDRESS's cluster, or an embedded instance of ``workers`` CPUs
+    started = init_ray(None, num_cpus=workers, dashboard=False)
     try:
         task = ray.remote(num_cpus=1)(play)
         refs: list[tuple[int, Any]] = []

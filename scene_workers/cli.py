@@ -36,19 +36,9 @@ def host_port(text: str) -> str:
     return text
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
-
-
 def add_parser(sub) -> argparse.ArgumentParser:
     """Add ``scene`` to the ``mpo`` subcommands ``sub``."""
-    from learner.cli import _int_at_least
+    from learner.cli_types import non_negative_int, positive_float, positive_int
 
     p = sub.add_parser(
         "scene",
@@ -75,18 +65,18 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--scene-id",
-        type=_int_at_least(0, "an integer >= 0"),
+        type=non_negative_int,
         default=0,
         help="this scene's id: its seeds and, with a population, its policies (default 0)",
     )
     p.add_argument(
         "--seed",
-        type=_int_at_least(0, "an integer >= 0"),
+        type=non_negative_int,
         help="the run's seed (default: --config's, else 0)",
     )
     p.add_argument(
         "--episodes",
-        type=_int_at_least(1, "a positive integer"),
+        type=positive_int,
         help="stop after this many episodes (default: until the learner's run is done)",
     )
     p.add_argument("--tls-ca", type=Path, metavar="PEM", help="trust this CA: connect with TLS")
@@ -103,7 +93,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--connect-timeout",
-        type=_positive_float,
+        type=positive_float,
         default=60.0,
         metavar="SECONDS",
         help="how long to wait for the learner to answer (default 60)",
