@@ -1,7 +1,7 @@
 """How long the distributed run takes to get over a fault, and what the fault costs.
 
     python benchmarks/faults.py                       # USV, 2 scenes, 5 kills 20 s apart
-    python benchmarks/faults.py --env tests.learner.toy_env:WalkEnv --kills 3 --every 10
+    python benchmarks/faults.py --env tests.support.toy_env:WalkEnv --kills 3 --every 10
 
 1. Scene worker restarts: a training run (embedded Ray) whose scene workers are SIGKILLed
    in turn every ``--every`` seconds. Per kill: seconds from the SIGKILL until Ray's new
@@ -39,10 +39,11 @@ sys.path.insert(0, str(ROOT))  # run from anywhere
 import ray  # noqa: E402
 import yaml  # noqa: E402
 
-from learner.client import LearnerClient  # noqa: E402
-from learner.config import TrainConfig  # noqa: E402
-from learner.launch import Job, init_ray  # noqa: E402
-from learner.rundir import RunDir, atomic_torch_save  # noqa: E402
+from learner.app.distributed import Job  # noqa: E402
+from learner.contract.client import LearnerClient  # noqa: E402
+from learner.contract.config import TrainConfig  # noqa: E402
+from learner.service.ray_init import init_ray  # noqa: E402
+from learner.service.rundir import RunDir, atomic_torch_save  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "faults.json"
 
@@ -150,7 +151,7 @@ def mpo(*argv: str) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(ROOT), env.get("PYTHONPATH")) if p)
     return subprocess.Popen(
-        [sys.executable, "-m", "learner.cli", *argv, "--no-progress"],
+        [sys.executable, "-m", "learner", *argv, "--no-progress"],
         cwd=ROOT,
         env=env,
         stdout=subprocess.DEVNULL,
@@ -165,8 +166,8 @@ def address(run: Path) -> str | None:
 
 def checkpoint_costs(run: Path, cfg: TrainConfig, repeats: int = 5) -> dict:
     """Load and write the run's latest checkpoint here, as the learner does on resume."""
-    from learner.algo import make_algorithm
-    from learner.trainer import build_problem
+    from learner.algo.factory import make_algorithm
+    from learner.contract.problem import build_problem
 
     rundir = RunDir(run, tensorboard=False)
     problem = build_problem(cfg)

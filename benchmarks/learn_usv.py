@@ -21,10 +21,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
 
-from learner.config import TrainConfig  # noqa: E402
-from learner.evaluate import evaluate  # noqa: E402
-from learner.matchup import wilson  # noqa: E402
-from learner.trainer import SerialTrainer  # noqa: E402
+from learner.app.serial import SerialTrainer  # noqa: E402
+from learner.contract.config import TrainConfig  # noqa: E402
+from learner.eval.evaluate import evaluate  # noqa: E402
+from learner.eval.matchup import wilson  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "learn_usv.json"
 

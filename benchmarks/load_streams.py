@@ -56,7 +56,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywher
 from protos import mpo_pb2 as pb  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "load_streams.json"
-TOY = "tests.learner.toy_env:WalkEnv"
+TOY = "tests.support.toy_env:WalkEnv"
 PUSH = "/mpo.v1.Learner/PushEpisodes"
 WEIGHTS = "/mpo.v1.Learner/StreamWeights"
 TOKEN = "load-token"
@@ -303,11 +303,11 @@ def _merge(stats: list[dict[str, Any]]) -> dict[str, Any]:
 
 # -- the learner --------------------------------------------------------------
 def learner_core(run_dir: Path, streams: int, round_steps: int):
-    from learner.algo import make_algorithm
-    from learner.config import TrainConfig
-    from learner.core import LearnerCore
-    from learner.rundir import RunDir
-    from learner.trainer import build_problem
+    from learner.algo.factory import make_algorithm
+    from learner.contract.config import TrainConfig
+    from learner.contract.problem import build_problem
+    from learner.service.core import LearnerCore
+    from learner.service.rundir import RunDir
 
     cfg = TrainConfig.from_dict(
         {
@@ -328,8 +328,8 @@ def learner_core(run_dir: Path, streams: int, round_steps: int):
 
 def recorded_episodes(core, n: int) -> list[bytes]:
     import envs
-    from learner.wire import encode_episode
-    from scene_workers.runner import SceneRunner
+    from learner.contract.runner import SceneRunner
+    from learner.contract.wire import encode_episode
 
     runner = SceneRunner(envs.make(TOY), core.problem.mapping, 0, seed=0, worker_id="load")
     runner.set_weights(core.algo.actor_weights(), core.algo.version)
@@ -347,7 +347,8 @@ def run(
     run_dir: Path | None = None,
 ) -> dict[str, Any]:
     """The whole measurement; returns the numbers ``table`` prints and ``main`` writes."""
-    from learner.service import AUTH_HEADER, serve
+    from learner.contract.client import AUTH_HEADER
+    from learner.service.server import serve
 
     with tempfile.TemporaryDirectory() as tmp:
         core = learner_core(Path(run_dir or tmp) / "run", streams, round_steps)

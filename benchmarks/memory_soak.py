@@ -22,8 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywher
 
 import ray  # noqa: E402
 
-from learner.config import TrainConfig  # noqa: E402
-from learner.launch import Job, init_ray  # noqa: E402
+from learner.app.distributed import Job  # noqa: E402
+from learner.contract.config import TrainConfig  # noqa: E402
+from learner.service.ray_init import init_ray  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "memory_soak.json"
 

@@ -68,16 +68,16 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
 
 import envs  # noqa: E402
-from learner.algo import make_algorithm  # noqa: E402
-from learner.config import PPOConfig, TrainConfig, merge  # noqa: E402
-from learner.core import LearnerCore  # noqa: E402
-from learner.episode import Episode  # noqa: E402
-from learner.inference import NumpyActor  # noqa: E402
-from learner.rundir import RunDir  # noqa: E402
-from learner.selector import select  # noqa: E402
-from learner.trainer import Problem, build_problem  # noqa: E402
-from learner.wire import decode_weights, encode_episode, encode_weights  # noqa: E402
-from scene_workers.runner import SceneRunner  # noqa: E402
+from learner.algo.factory import make_algorithm  # noqa: E402
+from learner.algo.selector import select  # noqa: E402
+from learner.contract.config import PPOConfig, TrainConfig, merge  # noqa: E402
+from learner.contract.episode import Episode  # noqa: E402
+from learner.contract.inference import NumpyActor  # noqa: E402
+from learner.contract.problem import Problem, build_problem  # noqa: E402
+from learner.contract.runner import SceneRunner  # noqa: E402
+from learner.contract.wire import decode_weights, encode_episode, encode_weights  # noqa: E402
+from learner.service.core import LearnerCore  # noqa: E402
+from learner.service.rundir import RunDir  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "throughput.json"
@@ -194,7 +194,7 @@ def start_ray(num_cpus: int) -> None:
     """A local Ray instance with ``num_cpus`` logical CPUs; workers import from the repo."""
     import ray
 
-    from learner.launch import init_ray
+    from learner.service.ray_init import init_ray
 
     path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
     ray.init(
@@ -241,7 +241,7 @@ def run_job(
     """Start the job, wait until every scene has delivered (and the learner reached
     ``warm_version``), poll ``status()`` for ``seconds``, shut down. Returns the polls,
     the startup time, the metrics rows and the workers' final stats."""
-    from learner.launch import Job
+    from learner.app.distributed import Job
 
     _wait_names_free()
     out = Path(tempfile.mkdtemp(prefix="mpo-throughput-"))
@@ -495,8 +495,8 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
 
 # -- 5. one weights broadcast ----------------------------------------------------------
 def measure_broadcast(repeats: int, seed: int) -> dict[str, Any]:
-    from learner.client import LearnerClient
-    from learner.service import serve
+    from learner.contract.client import LearnerClient
+    from learner.service.server import serve
 
     cfg = usv_cfg(seed=seed)
     problem = build_problem(cfg)
@@ -563,8 +563,8 @@ def measure_broadcast(repeats: int, seed: int) -> dict[str, Any]:
 
 # -- 6. ingest through gRPC -------------------------------------------------------------
 def measure_ingest(episodes: int, streams: int, templates: int, seed: int) -> dict[str, Any]:
-    from learner.client import LearnerClient
-    from learner.service import serve
+    from learner.contract.client import LearnerClient
+    from learner.service.server import serve
     from protos import mpo_pb2 as pb
 
     cfg = usv_cfg(seed=seed, steps=10**12, checkpoint_every=10**6, runtime={"ingest_only": True})

@@ -9,8 +9,8 @@ from typing import Any
 
 import ray
 
-from learner.actor import where
-from learner.config import TrainConfig
+from learner.contract.config import TrainConfig
+from learner.contract.placement import where
 from scene_workers.standalone import make_scene_client
 
 

@@ -30,10 +30,10 @@ from typing import Any
 
 import grpc
 
-from learner.client import LearnerClient
-from learner.mapping import PolicyMapping
-from learner.wire import decode_weights, encode_episode
-from scene_workers.runner import SceneRunner
+from learner.contract.client import LearnerClient
+from learner.contract.mapping import PolicyMapping
+from learner.contract.runner import SceneRunner
+from learner.contract.wire import decode_weights, encode_episode
 
 log = logging.getLogger(__name__)
 RETRYABLE = (

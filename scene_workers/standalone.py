@@ -30,12 +30,12 @@ import grpc
 import numpy as np
 
 import envs
-from learner.client import LearnerClient
-from learner.config import TrainConfig
-from learner.inference import ActorWeights
-from learner.mapping import MAPPING_MODES, PolicyMapping, PolicySpec
-from learner.trainer import build_problem, opponent_pool
-from learner.wire import decode_weights
+from learner.contract.client import LearnerClient
+from learner.contract.config import TrainConfig
+from learner.contract.inference import ActorWeights
+from learner.contract.mapping import MAPPING_MODES, PolicyMapping, PolicySpec
+from learner.contract.problem import build_problem, opponent_pool
+from learner.contract.wire import decode_weights
 from scene_workers.client import Backoff, SceneClient
 
 log = logging.getLogger(__name__)

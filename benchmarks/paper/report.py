@@ -2,7 +2,7 @@
 
 eval: every run's row agent (attacker / blue striker) and column agent (defender / red
 goalie) against the scripted players, and the scripted pair as the bar, all in one
-batch of Ray tasks (``learner.parallel_eval``); the cross-play matrix of the seed-0
+batch of Ray tasks (``learner.eval.parallel``); the cross-play matrix of the seed-0
 runs (``mpo crossplay``). figures: ``mpo plot curves`` (one line per method or per M),
 trajectory plots in the manner of the paper's Fig 10, and a GIF of one episode.
 """
@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from learner.cli import main as mpo_main
-from learner.crossplay import DUELS
-from learner.matchup import Side, load_side
-from learner.parallel_eval import Match, play_matches
+from learner.app.cli.main import main as mpo_main
+from learner.eval.crossplay import DUELS
+from learner.eval.matchup import Side, load_side
+from learner.eval.parallel import Match, play_matches
 
 SCRIPTED = Side("scripted")
 
@@ -159,8 +159,8 @@ def eval_markdown(exp: dict[str, Any], summary: dict[str, Any], runs: list) -> s
 def learning_speed(exp: dict[str, Any], runs: list, out: Path, window: int = 5) -> None:
     """Per run: the first update (and env step) at which the row agent's training return,
     as a rolling mean over ``window`` updates, reaches the experiment's ``speed_level``."""
-    from learner.plots import merge_members
-    from learner.rundir import RunDir
+    from learner.eval.plots import merge_members
+    from learner.service.rundir import RunDir
 
     level = exp.get("speed_level")
     if level is None:

@@ -106,7 +106,7 @@ def plan(exp: dict[str, Any], budget: float, runs_dir: Path) -> list[Run]:
 
 
 def mpo(*args: str) -> list[str]:
-    return [sys.executable, "-m", "learner.cli", *args]
+    return [sys.executable, "-m", "learner", *args]
 
 
 def train_one(run: Run) -> tuple[Run, int, float]:

@@ -206,7 +206,7 @@ def matches_ray_pin(version: str) -> bool:
 
 
 def test_cluster_train_config_serves_other_nodes():
-    from learner.config import TrainConfig
+    from learner.contract.config import TrainConfig
 
     cfg = TrainConfig.from_dict(load(DEPLOY / "cluster_train.yaml"))
     assert cfg.runtime.host == "0.0.0.0"
@@ -405,7 +405,7 @@ def test_kuberay_images_are_the_projects():
 
 def train_args(entrypoint: str):
     """The entrypoint as `mpo` parses it, with its --config read from the repository."""
-    from learner.cli import build_parser, load_config
+    from learner.app.cli.main import build_parser, load_config
 
     words = shlex.split(entrypoint)
     assert words[0] == "mpo"

@@ -1,0 +1,5 @@
+"""``python -m learner``: the ``mpo`` command."""
+
+from learner.app.cli.main import main
+
+raise SystemExit(main())

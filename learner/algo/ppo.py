@@ -1,0 +1,200 @@
+"""MPO and its PPO baseline: one actor-critic per policy, trained with PPO on the
+trajectories the selector chose (paper Sec. 4.2-4.3).
+
+``mpo`` = centralised critic + selector; ``ippo`` = local critic, no selector.
+The update, per policy: values of every chosen trajectory with the policy's own
+critic, GAE, the low-probability filter on borrowed steps, then ``epochs``
+passes of shuffled minibatches of the clipped surrogate, value loss and entropy
+bonus, with one gradient-norm clip.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from learner.algo.gae import gae
+from learner.algo.networks import Actor, Critic
+from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
+from learner.algo.selector import Selected, select
+from learner.contract.config import PPOConfig, SelectorConfig
+from learner.contract.episode import Episode, critic_obs, local_obs
+from learner.contract.inference import ActorWeights
+from learner.contract.mapping import PolicyMapping, PolicySpec
+
+
+class PPOAlgorithm:
+    def __init__(
+        self,
+        specs: dict[str, PolicySpec],
+        mapping: PolicyMapping,
+        cfg: PPOConfig,
+        selector: SelectorConfig,
+        seed: int = 0,
+        device: str = "cpu",
+    ):
+        self.name = "ppo"
+        self.specs = specs
+        self.mapping = mapping
+        self.cfg = cfg
+        self.selector_cfg = selector
+        self.device = torch.device(device)
+        self.version = 0
+        self.rng = np.random.default_rng(seed)
+        torch.manual_seed(seed)
+        self.actors: dict[str, Actor] = {}
+        self.critics: dict[str, Critic] = {}
+        self.optims: dict[str, torch.optim.Optimizer] = {}
+        for pid, spec in specs.items():
+            actor = Actor(spec, cfg.hidden, cfg.layers, cfg.init_log_std).to(self.device)
+            in_dim = spec.critic_dim if cfg.critic == "central" else spec.obs_dim
+            critic = Critic(in_dim, cfg.hidden, cfg.layers).to(self.device)
+            self.actors[pid], self.critics[pid] = actor, critic
+            params = [*actor.parameters(), *critic.parameters()]
+            self.optims[pid] = torch.optim.Adam(params, lr=cfg.lr, eps=1e-5)
+        self.kinds = {pid: spec.kind for pid, spec in specs.items()}
+
+    # -- acting ---------------------------------------------------------------
+    def actor_weights(self) -> dict[str, ActorWeights]:
+        return {pid: actor.export() for pid, actor in self.actors.items()}
+
+    # -- learning -------------------------------------------------------------
+    def update(self, episodes: list[Episode], progress: float = 0.0) -> dict[str, float]:
+        chosen, counts = select(episodes, self.kinds, self.selector_cfg)
+        lr = self.cfg.lr * (1.0 - progress if self.cfg.lr_schedule == "linear" else 1.0)
+        stats: dict[str, float] = {}
+        for pid, items in chosen.items():
+            if not items:
+                continue
+            batch = self._batch(pid, items)
+            dropped = self._filter_unlikely(pid, batch)
+            counts[pid].dropped_steps = dropped
+            for group in self.optims[pid].param_groups:
+                group["lr"] = max(lr, 0.0)
+            for key, value in self._train(pid, batch).items():
+                stats[f"{pid}/losses/{key}"] = value
+            stats[f"{pid}/charts/learning_rate"] = lr
+        for pid, n in counts.items():
+            for key, value in n.as_dict().items():
+                stats[f"{pid}/selector/{key}"] = float(value)
+        self.version += 1
+        return stats
+
+    def _critic_input(self, episode: Episode, agent: str) -> np.ndarray:
+        if self.cfg.critic == "central":
+            return critic_obs(episode, agent)
+        return local_obs(episode, agent)
+
+    @torch.no_grad()
+    def _batch(self, pid: str, items: list[Selected]) -> dict[str, torch.Tensor]:
+        """Concatenate the chosen trajectories with their advantages and returns."""
+        critic = self.critics[pid]
+        obs, cobs, acts, logp, adv, ret, val, borrowed = [], [], [], [], [], [], [], []
+        for item in items:
+            traj = item.trajectory
+            x = self._critic_input(item.episode, item.agent)
+            v = critic(torch.as_tensor(x, device=self.device)).cpu().numpy()
+            a, r = gae(
+                traj.rewards,
+                v[:-1],
+                float(v[-1]),
+                terminated=not traj.bootstrap,
+                gamma=self.cfg.gamma,
+                lam=self.cfg.gae_lambda,
+            )
+            obs.append(traj.obs)
+            cobs.append(x[:-1])
+            acts.append(traj.actions)
+            logp.append(traj.logp)
+            adv.append(a)
+            ret.append(r)
+            val.append(v[:-1])
+            borrowed.append(np.full(len(traj), item.borrowed))
+        dev = self.device
+        return {
+            "obs": torch.as_tensor(np.concatenate(obs), device=dev),
+            "critic_obs": torch.as_tensor(np.concatenate(cobs), device=dev),
+            "actions": torch.as_tensor(np.concatenate(acts), device=dev),
+            "logp": torch.as_tensor(np.concatenate(logp), device=dev),
+            "advantages": torch.as_tensor(np.concatenate(adv), device=dev),
+            "returns": torch.as_tensor(np.concatenate(ret), device=dev),
+            "values": torch.as_tensor(np.concatenate(val), device=dev),
+            "borrowed": torch.as_tensor(np.concatenate(borrowed), device=dev),
+        }
+
+    @torch.no_grad()
+    def _filter_unlikely(self, pid: str, batch: dict[str, torch.Tensor]) -> int:
+        """Ratio mode: drop borrowed steps whose action the learning policy gives
+        a probability below ``min_prob`` (their ratio would explode). Returns the count."""
+        if self.cfg.ratio_mode != "ratio" or not bool(batch["borrowed"].any()):
+            return 0
+        logp, _ = self.actors[pid].log_prob(batch["obs"], batch["actions"])
+        unlikely = batch["borrowed"] & (logp.sum(-1) < np.log(self.selector_cfg.min_prob))
+        keep = ~unlikely
+        for key in batch:
+            batch[key] = batch[key][keep]
+        return int(unlikely.sum())
+
+    def _train(self, pid: str, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        cfg = self.cfg
+        actor, critic, optim = self.actors[pid], self.critics[pid], self.optims[pid]
+        n = int(batch["obs"].shape[0])
+        mb = min(cfg.minibatch_size, n)
+        sums: dict[str, float] = {}
+        steps = 0
+        for _ in range(cfg.epochs):
+            order = torch.as_tensor(self.rng.permutation(n), device=self.device)
+            for start in range(0, n - mb + 1, mb):
+                idx = order[start : start + mb]
+                adv = batch["advantages"][idx]
+                if cfg.norm_adv and mb > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                logp, entropy = actor.log_prob(batch["obs"][idx], batch["actions"][idx])
+                pg_loss, pg_stats = surrogate_loss(
+                    logp, batch["logp"][idx], adv, cfg.eps(), cfg.ratio_mode
+                )
+                v_loss = value_loss(critic(batch["critic_obs"][idx]), batch["returns"][idx])
+                ent = entropy.mean()
+                loss = pg_loss + cfg.vf_coef * v_loss - cfg.ent_coef * ent
+                optim.zero_grad(set_to_none=True)
+                loss.backward()
+                params = [p for g in optim.param_groups for p in g["params"]]
+                torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+                optim.step()
+                for key, value in (
+                    ("policy_loss", pg_loss),
+                    ("value_loss", v_loss),
+                    ("entropy", ent),
+                    ("approx_kl", pg_stats["approx_kl"]),
+                    ("clipfrac", pg_stats["clipfrac"]),
+                ):
+                    sums[key] = sums.get(key, 0.0) + float(value.detach())
+                steps += 1
+        out = {key: value / max(steps, 1) for key, value in sums.items()}
+        out["explained_variance"] = explained_variance(
+            batch["values"].cpu().numpy(), batch["returns"].cpu().numpy()
+        )
+        out["samples"] = float(n)
+        return out
+
+    # -- checkpoints ----------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "version": self.version,
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "actors": {pid: a.state_dict() for pid, a in self.actors.items()},
+            "critics": {pid: c.state_dict() for pid, c in self.critics.items()},
+            "optims": {pid: o.state_dict() for pid, o in self.optims.items()},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.version = int(state["version"])
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        for pid in self.actors:
+            self.actors[pid].load_state_dict(state["actors"][pid])
+            self.critics[pid].load_state_dict(state["critics"][pid])
+            self.optims[pid].load_state_dict(state["optims"][pid])

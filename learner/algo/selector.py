@@ -1,0 +1,149 @@
+"""The effective-trajectory selector (paper Sec. 4.3, after the authors' MDPPO code).
+
+After a round of complete episodes from all scenes, every agent trajectory is
+labelled:
+
+- *complete*: its agent achieved its goal (``success`` at its last step);
+- *auxiliary*: not complete, but its return is at or above the threshold of
+  its kind, the smallest return among the top ``aux_top_fraction`` (40 %) of
+  that kind's returns in the round;
+- *plain*: neither.
+
+Complete and auxiliary trajectories are *effective*. Each policy trains on its
+own trajectories (all of them, or with ``own="effective"`` only the effective
+ones) and borrows the effective trajectories of other policies of the same
+kind (same spaces, same reward meaning): complete ones first, then auxiliary,
+higher returns first, whole trajectories only, until the borrowed steps would
+exceed ``share_ratio`` times its own step count. Borrowed steps keep their
+behaviour log-probs; the learner drops those its own policy finds less likely
+than ``min_prob`` (``ratio`` mode), and counts them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from learner.contract.config import SelectorConfig
+from learner.contract.episode import AgentTrajectory, Episode
+
+COMPLETE, AUXILIARY, PLAIN = "complete", "auxiliary", "plain"
+
+
+@dataclass
+class Selected:
+    """One trajectory chosen to train one policy."""
+
+    episode: Episode
+    agent: str
+    label: str  # complete, auxiliary or plain
+    borrowed: bool  # it comes from another policy
+
+    @property
+    def trajectory(self) -> AgentTrajectory:
+        return self.episode.trajectories[self.agent]
+
+
+@dataclass
+class SelectionCounts:
+    """Per policy and round: what the selector chose (trajectories and steps)."""
+
+    own_trajs: int = 0
+    own_steps: int = 0
+    own_complete: int = 0
+    own_auxiliary: int = 0
+    own_skipped: int = 0  # own plain trajectories left out (own="effective")
+    borrowed_trajs: int = 0
+    borrowed_steps: int = 0
+    borrowed_complete: int = 0
+    borrowed_auxiliary: int = 0
+    capped_trajs: int = 0  # effective trajectories of others that did not fit under the cap
+    dropped_steps: int = 0  # borrowed steps dropped by the low-probability filter (learner)
+    threshold: float = field(default=math.inf)  # the auxiliary return threshold of the kind
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(self.__dict__)
+
+
+def aux_threshold(returns: list[float], top_fraction: float) -> float:
+    """The smallest return among the top ``top_fraction`` of ``returns``.
+
+    >>> aux_threshold([5.0, 1.0, 3.0, 2.0, 4.0], 0.4)  # top 40 % of 5 = 2: {5, 4}
+    4.0
+    """
+    k = math.ceil(top_fraction * len(returns))
+    if k == 0:
+        return math.inf
+    return sorted(returns, reverse=True)[k - 1]
+
+
+def label_round(
+    episodes: list[Episode], kinds: dict[str, str], top_fraction: float
+) -> tuple[list[tuple[Episode, str, str]], dict[str, float]]:
+    """Label every agent trajectory of the round; returns ``[(episode, agent, label)]``
+    and the auxiliary threshold per kind."""
+    returns: dict[str, list[float]] = {}
+    for ep in episodes:
+        for traj in ep.trajectories.values():
+            if traj.policy_id not in kinds:  # a scripted opponent: nobody trains on it
+                continue
+            returns.setdefault(kinds[traj.policy_id], []).append(traj.episode_return)
+    thresholds = {kind: aux_threshold(r, top_fraction) for kind, r in returns.items()}
+    labelled = []
+    for ep in episodes:
+        for agent, traj in ep.trajectories.items():
+            if traj.policy_id not in kinds:
+                continue
+            if traj.succeeded:
+                label = COMPLETE
+            elif traj.episode_return >= thresholds[kinds[traj.policy_id]]:
+                label = AUXILIARY
+            else:
+                label = PLAIN
+            labelled.append((ep, agent, label))
+    return labelled, thresholds
+
+
+def select(
+    episodes: list[Episode], kinds: dict[str, str], cfg: SelectorConfig
+) -> tuple[dict[str, list[Selected]], dict[str, SelectionCounts]]:
+    """Choose, for every policy in ``kinds`` (policy id -> kind), the trajectories
+    it trains on this round, and count the choice."""
+    labelled, thresholds = label_round(episodes, kinds, cfg.aux_top_fraction)
+    chosen: dict[str, list[Selected]] = {pid: [] for pid in kinds}
+    counts = {
+        pid: SelectionCounts(threshold=thresholds.get(k, math.inf)) for pid, k in kinds.items()
+    }
+    for ep, agent, label in labelled:
+        pid = ep.trajectories[agent].policy_id
+        n = counts[pid]
+        if cfg.enabled and cfg.own == "effective" and label == PLAIN:
+            n.own_skipped += 1
+            continue
+        chosen[pid].append(Selected(ep, agent, label, borrowed=False))
+        n.own_trajs += 1
+        n.own_steps += len(ep.trajectories[agent])
+        n.own_complete += label == COMPLETE
+        n.own_auxiliary += label == AUXILIARY
+    if not cfg.enabled:
+        return chosen, counts
+
+    effective = [(ep, agent, label) for ep, agent, label in labelled if label != PLAIN]
+    # complete first, then auxiliary; higher returns first; stable otherwise
+    effective.sort(key=lambda e: (e[2] != COMPLETE, -e[0].trajectories[e[1]].episode_return))
+    for pid, kind in kinds.items():
+        n = counts[pid]
+        cap = math.floor(cfg.share_ratio * n.own_steps)
+        for ep, agent, label in effective:
+            traj = ep.trajectories[agent]
+            if traj.policy_id == pid or kinds[traj.policy_id] != kind:
+                continue
+            if n.borrowed_steps + len(traj) > cap:
+                n.capped_trajs += 1
+                continue
+            chosen[pid].append(Selected(ep, agent, label, borrowed=True))
+            n.borrowed_trajs += 1
+            n.borrowed_steps += len(traj)
+            n.borrowed_complete += label == COMPLETE
+            n.borrowed_auxiliary += label == AUXILIARY
+    return chosen, counts

@@ -1,0 +1,1 @@
+"""The ``mpo`` command line, one module per subcommand group."""

@@ -1,0 +1,290 @@
+"""Every setting of a training run, validated before anything runs.
+
+Each field's comment says what it is and, where it reproduces the paper, which
+section. ``TrainConfig.from_dict`` raises ``ConfigError`` with one line naming
+the field on an unknown key, a wrong type or a value out of range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+ALGOS = ("mpo", "ippo", "maddpg")
+RATIO_MODES = ("ratio", "difference")
+OWN_MODES = ("all", "effective")
+CRITICS = ("central", "local")
+LR_SCHEDULES = ("constant", "linear")
+
+
+class ConfigError(ValueError):
+    """A bad setting; the message is one line that names the field."""
+
+
+@dataclass
+class PPOConfig:
+    lr: float = 1e-3  # Adam learning rate, actor and critic
+    lr_schedule: str = "linear"  # "constant" or "linear" (annealed to 0 over the budget)
+    gamma: float = 0.99  # discount
+    gae_lambda: float = 0.95  # GAE lambda; 1.0 is the paper's Eq. 6 (Monte-Carlo return - V)
+    ratio_mode: str = "ratio"  # "ratio": exp(logp - logp_old); "difference": p - p_old (Sec. 4.3)
+    clip_eps: float | None = (
+        None  # clip range; None: 0.2 (ratio) or 0.05 (difference, the authors')
+    )
+    epochs: int = 5  # passes over the round's data per update
+    minibatch_size: int = 256  # transitions per gradient step
+    vf_coef: float = 0.5  # value loss weight
+    ent_coef: float = 0.0  # entropy bonus weight
+    max_grad_norm: float = 0.5  # global gradient-norm clip
+    norm_adv: bool = True  # normalise advantages per policy batch
+    hidden: int = 256  # width of the three hidden layers (the authors used 512; Sec. 4.2)
+    layers: int = 3  # hidden layers of actor and critic (Sec. 4.2)
+    critic: str = "central"  # "central": own + all other obs of the scene (CTDE); "local"
+    init_log_std: float = -0.5  # initial log std of Gaussian actors
+
+    def eps(self) -> float:
+        if self.clip_eps is not None:
+            return self.clip_eps
+        return 0.2 if self.ratio_mode == "ratio" else 0.05
+
+    def check(self) -> None:
+        _one_of("ppo.lr_schedule", self.lr_schedule, LR_SCHEDULES)
+        _one_of("ppo.ratio_mode", self.ratio_mode, RATIO_MODES)
+        _one_of("ppo.critic", self.critic, CRITICS)
+        _positive("ppo.lr", self.lr)
+        _in_unit("ppo.gamma", self.gamma)
+        _in_unit("ppo.gae_lambda", self.gae_lambda)
+        if self.clip_eps is not None:
+            _positive("ppo.clip_eps", self.clip_eps)
+        for name in ("epochs", "minibatch_size", "hidden", "layers"):
+            _positive(f"ppo.{name}", getattr(self, name))
+        for name in ("vf_coef", "ent_coef", "max_grad_norm"):
+            _non_negative(f"ppo.{name}", getattr(self, name))
+
+
+@dataclass
+class SelectorConfig:
+    """The effective-trajectory selector (Sec. 4.3; the authors' MDPPO code)."""
+
+    enabled: bool = True  # off: each policy trains on its own trajectories only (PPO baseline)
+    aux_top_fraction: float = 0.4  # auxiliary: return in the top 40 % of the round, per kind
+    share_ratio: float = 1.0  # borrowed transitions at most this times the policy's own
+    own: str = "all"  # "all" own trajectories, or "effective" only (stricter reading)
+    min_prob: float = 1e-7  # ratio mode: drop borrowed steps the learner finds this unlikely
+
+    def check(self) -> None:
+        _one_of("selector.own", self.own, OWN_MODES)
+        _in_unit("selector.aux_top_fraction", self.aux_top_fraction)
+        _non_negative("selector.share_ratio", self.share_ratio)
+        _in_unit("selector.min_prob", self.min_prob)
+
+
+@dataclass
+class MADDPGConfig:
+    """The MADDPG baseline (Lowe et al. 2017), as the paper compares against."""
+
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    gamma: float = 0.99
+    tau: float = 0.01  # Polyak factor of the target networks
+    buffer_size: int = 200_000  # joint transitions kept in the replay buffer
+    batch_size: int = 512
+    updates_per_round: int = 64  # gradient steps per policy after each round
+    warmup_steps: int = 2_000  # env steps collected before the first gradient step
+    noise_std: float = 0.2  # exploration noise, fraction of half the Box action range
+    gumbel_tau: float = 1.0  # Gumbel-softmax temperature for Discrete actions
+    hidden: int = 256
+    layers: int = 3
+    max_grad_norm: float = 0.5
+
+    def check(self) -> None:
+        for name in ("actor_lr", "critic_lr", "tau", "gumbel_tau"):
+            _positive(f"maddpg.{name}", getattr(self, name))
+        _in_unit("maddpg.gamma", self.gamma)
+        _in_unit("maddpg.tau", self.tau)
+        for name in ("buffer_size", "batch_size", "updates_per_round", "hidden", "layers"):
+            _positive(f"maddpg.{name}", getattr(self, name))
+        for name in ("warmup_steps", "noise_std", "max_grad_norm"):
+            _non_negative(f"maddpg.{name}", getattr(self, name))
+
+
+@dataclass
+class RuntimeConfig:
+    """The distributed runtime: the learner service and the scene workers."""
+
+    host: str = "127.0.0.1"  # the learner's gRPC bind address; 0.0.0.0 to serve other nodes
+    port: int = 0  # 0: any free port
+    tls_cert: str = ""  # PEM certificate and key: serve TLS instead of plain TCP
+    tls_key: str = ""
+    tls_ca: str = ""  # PEM the scene workers trust; empty: tls_cert itself (self-signed)
+    max_episode_bytes: int = 32 * 1024 * 1024  # a bigger episode is refused (RESOURCE_EXHAUSTED)
+    # the buffer holds this many rounds at most; pushes wait beyond it (backpressure): a
+    # little over one round lets the workers fill the next round while an update runs
+    buffer_rounds: float = 1.25
+    learner_gpus: float = 0.0  # GPUs of the learner actor (its torch device becomes cuda)
+    scene_cpus: float = 1.0  # CPUs reserved per scene worker actor
+    worker_max_restarts: int = 10  # Ray restarts of a crashed scene worker before giving up
+    ingest_only: bool = False  # benchmark mode: accept and count episodes, never train
+    status_interval: float = 0.5  # seconds between the driver's status polls
+    # --autoscale MIN:MAX: scene workers follow the cluster's free CPUs (learner/autoscale.py)
+    autoscale_min: int = 0  # 0: off
+    autoscale_max: int = 0
+    autoscale_interval: float = 5.0  # seconds between the autoscaler's decisions
+    stop_timeout: float = 60.0  # a worker scaled away has this long to finish its episode
+
+    def check(self) -> None:
+        _non_negative("runtime.port", self.port)
+        if self.port > 65535:
+            raise ConfigError(f"runtime.port: must be <= 65535, got {self.port}")
+        if bool(self.tls_cert) != bool(self.tls_key):
+            raise ConfigError("runtime.tls_cert: TLS needs both tls_cert and tls_key")
+        _positive("runtime.max_episode_bytes", self.max_episode_bytes)
+        _positive("runtime.buffer_rounds", self.buffer_rounds)
+        _non_negative("runtime.learner_gpus", self.learner_gpus)
+        _non_negative("runtime.scene_cpus", self.scene_cpus)
+        _non_negative("runtime.worker_max_restarts", self.worker_max_restarts)
+        _positive("runtime.status_interval", self.status_interval)
+        if (self.autoscale_min or self.autoscale_max) and not (
+            1 <= self.autoscale_min <= self.autoscale_max
+        ):
+            raise ConfigError(
+                "runtime.autoscale_min: expected 1 <= autoscale_min <= autoscale_max, got "
+                f"{self.autoscale_min} and {self.autoscale_max}"
+            )
+        _positive("runtime.autoscale_interval", self.autoscale_interval)
+        _non_negative("runtime.stop_timeout", self.stop_timeout)
+
+
+@dataclass
+class TrainConfig:
+    env: str = "usv"  # "usv", "soccer" or "gym:<id>"
+    env_config: dict = field(default_factory=dict)  # keyword overrides of the env's config
+    algo: str = "mpo"  # "mpo" (Sec. 4), "ippo" (the PPO baseline), "maddpg"
+    scenes: int = 4  # M parallel scenes (Sec. 4.1)
+    steps: int = 1_000_000  # budget: env steps over all scenes
+    seed: int = 0
+    steps_per_round: int = 4_096  # env steps of complete episodes between updates
+    policy_mapping: str = (
+        "auto"  # "auto", "kind", "team_kind" or "agent" (learner.contract.mapping)
+    )
+    population: int = 1  # policies per kind (or kind and team), different initial weights
+    max_policy_lag: int = 1  # episodes acted by older weights than this are not trained on
+    # fraction of training episodes in which one agent, drawn at random, is the env's scripted
+    # player (an opponent pool); 0 is pure self-play, as in the paper
+    scripted_opponents: float = 0.0
+    eval_episodes: int = 200  # episodes per side against the scripted opponents at the end
+    checkpoint_every: int = 10  # rounds between checkpoints (and one at the end)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    selector: SelectorConfig = field(default_factory=SelectorConfig)
+    maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
+
+    def check(self) -> None:
+        _one_of("algo", self.algo, ALGOS)
+        import envs
+
+        try:
+            envs.validate_name(self.env)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        _one_of("policy_mapping", self.policy_mapping, ("auto", "kind", "team_kind", "agent"))
+        for name in ("scenes", "steps", "steps_per_round", "population"):
+            _positive(name, getattr(self, name))
+        for name in ("max_policy_lag", "eval_episodes", "checkpoint_every", "seed"):
+            _non_negative(name, getattr(self, name))
+        _in_unit("scripted_opponents", self.scripted_opponents)
+        if self.scripted_opponents > 0 and self.algo == "maddpg":
+            raise ConfigError(
+                "scripted_opponents: maddpg's critics need every agent's policy; use 0"
+            )
+        if self.scripted_opponents > 0 and ":" in self.env:
+            raise ConfigError(f"scripted_opponents: env {self.env!r} has no scripted players")
+        self.ppo.check()
+        self.selector.check()
+        self.maddpg.check()
+        self.runtime.check()
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> TrainConfig:
+        cfg = _build(cls, data or {}, prefix="")
+        cfg.check()
+        return cfg
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def with_algo_defaults(self) -> TrainConfig:
+        """``ippo`` is PPO with a local critic and no selector (the paper's baseline)."""
+        if self.algo == "ippo":
+            self.ppo.critic = "local"
+            self.selector.enabled = False
+        return self
+
+
+def merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """Nested dict update: ``override`` wins, sub-dicts merged key by key."""
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict) and key != "env_config":
+            out[key] = merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _build(cls, data: Any, prefix: str):
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'}: expected a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            raise ConfigError(f"{prefix}{key}: unknown setting; known: {', '.join(sorted(names))}")
+    kwargs = {}
+    for key, value in data.items():
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint):
+            kwargs[key] = _build(hint, value, f"{prefix}{key}.")
+        else:
+            kwargs[key] = _coerce(f"{prefix}{key}", value, hint)
+    return cls(**kwargs)
+
+
+def _coerce(name: str, value: Any, hint: Any) -> Any:
+    options = typing.get_args(hint) if isinstance(hint, types.UnionType) else (hint,)
+    if value is None and type(None) in options:
+        return None
+    for t in options:
+        if t is bool and isinstance(value, bool):
+            return value
+        if t is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if t is float and isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        if t in (str, dict) and isinstance(value, t):
+            return value
+    wanted = " or ".join(getattr(t, "__name__", str(t)) for t in options)
+    raise ConfigError(f"{name}: expected {wanted}, got {value!r}")
+
+
+def _one_of(name: str, value: Any, options: tuple) -> None:
+    if value not in options:
+        raise ConfigError(f"{name}: unknown value {value!r}; choose one of {', '.join(options)}")
+
+
+def _positive(name: str, value: float) -> None:
+    if not value > 0:
+        raise ConfigError(f"{name}: must be > 0, got {value!r}")
+
+
+def _non_negative(name: str, value: float) -> None:
+    if not value >= 0:
+        raise ConfigError(f"{name}: must be >= 0, got {value!r}")
+
+
+def _in_unit(name: str, value: float) -> None:
+    if not 0 <= value <= 1:
+        raise ConfigError(f"{name}: must be within [0, 1], got {value!r}")

@@ -1,0 +1,45 @@
+"""What the learner needs to know of an env (agents, policies, spaces), and the scripted
+opponent pool of a run: built from a ``TrainConfig`` alike by the drivers, the learner
+service, the evaluation and the scene workers."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import envs
+from learner.contract.config import TrainConfig
+from learner.contract.mapping import PolicyMapping, PolicySpec
+
+
+@dataclass
+class Problem:
+    """What the learner needs to know of the env: agents, policies, spaces."""
+
+    mapping: PolicyMapping
+    specs: dict[str, PolicySpec]
+    agents: list[str]
+
+
+def build_problem(cfg: TrainConfig) -> Problem:
+    env = envs.make(cfg.env, **cfg.env_config)
+    try:
+        mode = cfg.policy_mapping
+        if mode == "auto":
+            has_team = any(getattr(env, "agent_team", lambda a: "")(a) for a in env.possible_agents)
+            mode = "team_kind" if has_team else "kind"
+        mapping = PolicyMapping(env, mode, cfg.population)
+        return Problem(mapping, mapping.specs(env), list(env.possible_agents))
+    finally:
+        env.close()
+
+
+def opponent_pool(cfg: TrainConfig) -> dict[str, Any]:
+    """SceneRunner's keyword arguments for the scripted-opponent pool of ``cfg``."""
+    if cfg.scripted_opponents <= 0:
+        return {}
+    return {
+        "scripted_opponents": cfg.scripted_opponents,
+        "scripted_factory": functools.partial(envs.scripted, cfg.env),
+    }

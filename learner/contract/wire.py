@@ -1,0 +1,129 @@
+"""Episodes and weights to and from the protobuf messages of ``protos/mpo.proto``.
+
+Arrays travel as raw little-endian bytes with dtype and shape. Decoding checks
+that the bytes parse as the message, that they fit the declared dtype and shape (a
+truncated or padded array is refused) and that a bool array holds only 0 and 1;
+whether an episode fits a policy is ``learner.service.validate``'s job.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from google.protobuf.message import DecodeError
+
+from learner.contract import columns as C
+from learner.contract.episode import AgentTrajectory, Episode
+from learner.contract.inference import ActorWeights
+from protos import mpo_pb2 as pb
+
+DTYPES = {"float32", "float64", "int64", "int32", "bool", "uint8"}
+MAX_DIMS = 4
+
+
+class WireError(ValueError):
+    """A message that cannot be decoded; ``reason`` is a short counted label."""
+
+    def __init__(self, reason: str, message: str):
+        super().__init__(message)
+        self.reason = reason
+
+
+def to_tensor(array: np.ndarray, out: pb.Tensor | None = None) -> pb.Tensor:
+    a = np.asarray(array)
+    if a.dtype.byteorder == ">":
+        a = a.astype(a.dtype.newbyteorder("<"))
+    t = out if out is not None else pb.Tensor()
+    t.dtype = a.dtype.name
+    t.shape[:] = a.shape
+    t.data = np.ascontiguousarray(a).tobytes()
+    return t
+
+
+def from_tensor(t: pb.Tensor, name: str = "tensor") -> np.ndarray:
+    if t.dtype not in DTYPES:
+        raise WireError("bad_dtype", f"{name}: dtype {t.dtype!r} is not one of {sorted(DTYPES)}")
+    shape = tuple(t.shape)
+    if len(shape) > MAX_DIMS or any(d < 0 for d in shape):
+        raise WireError("bad_shape", f"{name}: shape {shape} is not a valid array shape")
+    dtype = np.dtype(t.dtype).newbyteorder("<")
+    count = 1
+    for d in shape:
+        count *= d
+    if count * dtype.itemsize != len(t.data):
+        raise WireError(
+            "bad_size",
+            f"{name}: {len(t.data)} bytes do not hold shape {shape} of {t.dtype}",
+        )
+    if dtype == np.bool_ and np.frombuffer(t.data, np.uint8).max(initial=0) > 1:
+        raise WireError("bad_bool", f"{name}: bool bytes must be 0 or 1")
+    try:  # numpy refuses a shape whose size overflows, even one with a zero in it
+        return np.frombuffer(t.data, dtype=dtype).reshape(shape)
+    except ValueError as err:
+        raise WireError("bad_shape", f"{name}: shape {shape}: {err}") from err
+
+
+# -- episodes -----------------------------------------------------------------
+def encode_episode(ep: Episode, incarnation: str = "", episode_index: int = 0) -> pb.Episode:
+    msg = pb.Episode(
+        scene_id=ep.scene_id,
+        worker_id=ep.worker_id,
+        incarnation=incarnation,
+        episode_index=episode_index,
+    )
+    for agent, traj in ep.trajectories.items():
+        m = msg.trajectories.add(
+            agent=agent,
+            policy_id=traj.policy_id,
+            version=traj.version,
+            outcome=ep.outcome.get(agent, ""),
+        )
+        for name in C.ALL_COLUMNS:
+            to_tensor(traj.column(name), getattr(m, name))
+    return msg
+
+
+def parse_episode(data: bytes) -> pb.Episode:
+    """The ``Episode`` message of serialised bytes; ``WireError("undecodable")`` if they
+    are not one (random or truncated bytes)."""
+    try:
+        return pb.Episode.FromString(data)
+    except DecodeError as err:
+        raise WireError("undecodable", f"not an Episode message: {err}") from err
+
+
+def decode_episode(msg: pb.Episode) -> Episode:
+    trajectories: dict[str, AgentTrajectory] = {}
+    outcome: dict[str, str] = {}
+    for m in msg.trajectories:
+        if m.agent in trajectories:
+            raise WireError("duplicate_agent", f"agent {m.agent!r} appears twice in the episode")
+        arrays = {
+            name: from_tensor(getattr(m, name), f"{m.agent}.{name}") for name in C.ALL_COLUMNS
+        }
+        trajectories[m.agent] = AgentTrajectory(
+            agent=m.agent, policy_id=m.policy_id, version=m.version, **arrays
+        )
+        outcome[m.agent] = m.outcome
+    return Episode(msg.scene_id, msg.worker_id, trajectories, outcome)
+
+
+# -- weights ------------------------------------------------------------------
+def encode_weights(
+    version: int, weights: dict[str, ActorWeights], done: bool = False
+) -> pb.Weights:
+    msg = pb.Weights(version=version, done=done)
+    for pid, w in weights.items():
+        a = msg.actors.add(policy_id=pid, head=w.head)
+        for name, array in w.arrays.items():
+            to_tensor(array, a.arrays[name])
+    return msg
+
+
+def decode_weights(msg: pb.Weights) -> tuple[int, dict[str, ActorWeights], bool]:
+    weights = {
+        a.policy_id: ActorWeights(
+            a.head, {name: from_tensor(t, f"{a.policy_id}.{name}") for name, t in a.arrays.items()}
+        )
+        for a in msg.actors
+    }
+    return msg.version, weights, msg.done

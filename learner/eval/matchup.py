@@ -1,0 +1,280 @@
+"""Matches between policies of different origins: trained runs, checkpoints and
+the env's scripted players, seat by seat.
+
+A *side* is what plays one agent's seat: ``"scripted"`` (the env's scripted
+player), a run directory (its latest checkpoint) or a checkpoint file. ``play``
+runs episodes with every learned seat acting deterministically (its mean
+action, or its most likely discrete action), and tallies each agent's
+successes, returns and outcomes. Episode ``k`` of a match with seed ``s``
+starts from the same state whoever plays it (common random numbers), so two
+sides compared on the same seed differ by their play alone, and the episodes
+can be split over processes (``learner.eval.parallel``) without changing the
+result.
+
+No Ray and no gRPC here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import envs
+from learner.contract.inference import ActorWeights
+from learner.contract.mapping import PolicyMapping
+from learner.contract.runner import SceneRunner
+from learner.contract.stats import SCRIPTED
+
+EVAL_SEED_OFFSET = 1_000_003  # eval episodes never reuse a training episode's seed
+
+
+class SideError(ValueError):
+    """A side that cannot play: a missing run, a checkpoint of another env, ..."""
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a success rate (95 % for z = 1.96)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    if not 0 <= successes <= n:
+        raise ValueError(f"wilson: successes must be within [0, {n}], got {successes}")
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+@dataclass
+class Side:
+    """Who plays a seat: scripted (``weights is None``) or a trained policy set."""
+
+    spec: str  # as the user wrote it
+    env: str | None = None
+    env_config: dict[str, Any] = field(default_factory=dict)
+    mapping: PolicyMapping | None = None
+    weights: dict[str, ActorWeights] | None = None
+    version: int | None = None
+    algo: str | None = None
+    member: int = 0  # population member that plays (policy ``<kind>.<member>``)
+
+    @property
+    def scripted(self) -> bool:
+        return self.weights is None
+
+    @property
+    def label(self) -> str:
+        if self.scripted:
+            return SCRIPTED
+        return f"{self.spec} ({self.algo}, v{self.version})"
+
+
+def load_side(spec: str, member: int = 0) -> Side:
+    """``"scripted"``, a run directory, or a checkpoint ``.pt`` inside one."""
+    if spec == SCRIPTED:
+        return Side(SCRIPTED)
+    path = Path(spec)
+    if path.is_dir():
+        run, ckpt = path, path / "checkpoints" / "latest.pt"
+    elif path.is_file():
+        run, ckpt = path.parent.parent, path  # <run>/checkpoints/<file>.pt
+    else:
+        raise SideError(f"{spec}: no such run directory or checkpoint (or say 'scripted')")
+    if not (run / "config.yaml").exists():
+        raise SideError(f"{spec}: {run} has no config.yaml (not a run directory)")
+    if not ckpt.exists():
+        raise SideError(f"{spec}: no checkpoint ({ckpt} is missing; has the run saved one?)")
+    import torch
+    import yaml
+
+    from learner.algo.factory import make_algorithm
+    from learner.contract.config import ConfigError, TrainConfig
+    from learner.contract.problem import build_problem
+
+    try:
+        cfg = TrainConfig.from_dict(yaml.safe_load((run / "config.yaml").read_text()))
+    except ConfigError as err:
+        raise SideError(f"{spec}: its config.yaml is not valid: {err}") from None
+    if not 0 <= member < cfg.population:
+        raise SideError(f"{spec}: member {member} asked for, the run has {cfg.population}")
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    try:
+        state = torch.load(ckpt, map_location="cpu", weights_only=False)
+        algo.load_state_dict(state["algo"])
+    except Exception as err:  # a truncated or foreign file: say which
+        raise SideError(f"{spec}: cannot load {ckpt.name}: {err}") from None
+    return Side(
+        spec=spec,
+        env=cfg.env,
+        env_config=cfg.env_config,
+        mapping=problem.mapping,
+        weights=algo.actor_weights(),
+        version=algo.version,
+        algo=cfg.algo,
+        member=member,
+    )
+
+
+def resolve_env(sides: dict[str, Side], env: str | None) -> tuple[str, dict[str, Any]]:
+    """The env every trained side was trained on (and ``env`` if given)."""
+    trained = [s for s in sides.values() if not s.scripted]
+    names = {s.env for s in trained}
+    if env is not None:
+        names.add(env)
+    if not names:
+        raise SideError("no env: every side is scripted; name one with --env")
+    if len(names) > 1:
+        detail = ", ".join(f"{s.spec} ({s.env})" for s in trained)
+        raise SideError(f"the sides were trained on different envs: {detail}")
+    configs = [s.env_config for s in trained]
+    if any(c != configs[0] for c in configs):
+        raise SideError("the sides were trained with different env_config settings")
+    return names.pop(), (configs[0] if configs else {})
+
+
+class _Seats:
+    """A ``PolicyMapping`` stand-in for ``SceneRunner``: a fixed policy per agent."""
+
+    def __init__(self, policy_of: dict[str, str]):
+        self._policy_of = policy_of
+
+    def policy_for(self, agent: str, scene_id: int = 0) -> str:
+        return self._policy_of[agent]
+
+
+@dataclass
+class Tally:
+    """One agent's record over a match."""
+
+    episodes: int = 0
+    successes: int = 0
+    return_sum: float = 0.0
+    outcomes: Counter = field(default_factory=Counter)
+
+    def add(self, other: Tally) -> None:
+        self.episodes += other.episodes
+        self.successes += other.successes
+        self.return_sum += other.return_sum
+        self.outcomes.update(other.outcomes)
+
+    def summary(self) -> dict[str, Any]:
+        n = max(self.episodes, 1)
+        lo, hi = wilson(self.successes, self.episodes)
+        return {
+            "success_rate": self.successes / n,
+            "ci95": [lo, hi],
+            "successes": self.successes,
+            "episodes": self.episodes,
+            "return_mean": self.return_sum / n,
+            "outcomes": dict(sorted(self.outcomes.items())),
+        }
+
+
+def seat_policies(env, sides: dict[str, Side]) -> tuple[dict[str, str], dict[str, ActorWeights]]:
+    """Each learned seat's policy id (``<agent>:<policy>``) and weights; checks that the
+    policy fits the env's spaces."""
+    policy_of: dict[str, str] = {}
+    weights: dict[str, ActorWeights] = {}
+    for agent in env.possible_agents:
+        side = sides[agent]
+        if side.scripted:
+            policy_of[agent] = SCRIPTED
+            continue
+        if agent not in side.mapping.agents:
+            raise SideError(f"{agent}={side.spec}: that run has no agent {agent!r}")
+        pid = side.mapping.policy_for(agent, side.member)
+        w = side.weights[pid]
+        obs_dim = int(np.prod(env.observation_space(agent).shape))
+        if w.arrays["w0"].shape[0] != obs_dim:
+            raise SideError(
+                f"{agent}={side.spec}: its policy {pid!r} takes {w.arrays['w0'].shape[0]} "
+                f"observation floats, the env gives {obs_dim}"
+            )
+        policy_of[agent] = f"{agent}:{pid}"
+        weights[policy_of[agent]] = w
+    return policy_of, weights
+
+
+def play(
+    env_name: str,
+    env_config: dict[str, Any],
+    sides: dict[str, Side],
+    episodes: int,
+    seed: int,
+    start: int = 0,
+) -> dict[str, Tally]:
+    """Episodes ``start .. start + episodes - 1`` of the match; a tally per agent."""
+    env = envs.make(env_name, **env_config)
+    try:
+        agents = list(env.possible_agents)
+        missing = [a for a in agents if a not in sides]
+        if missing:
+            raise SideError(f"no side for agent(s) {', '.join(missing)}")
+        policy_of, weights = seat_policies(env, sides)
+        runner = SceneRunner(
+            env,
+            _Seats(policy_of),
+            scene_id=0,
+            seed=seed + EVAL_SEED_OFFSET,
+            worker_id="eval",
+            deterministic=True,
+        )
+        runner.set_weights(weights, version=-1)
+        runner.episode_index = start
+        scripted_agents = [a for a in agents if sides[a].scripted]
+        tallies = {a: Tally() for a in agents}
+        for _ in range(episodes):
+            # fresh scripted players each episode: some keep state within an episode
+            scripted = {a: envs.scripted(env_name, a) for a in scripted_agents}
+            ep = runner.run_episode(scripted=scripted)
+            for agent in agents:
+                traj, t = ep.trajectories[agent], tallies[agent]
+                t.episodes += 1
+                t.successes += int(traj.succeeded)
+                t.return_sum += traj.episode_return
+                t.outcomes[ep.outcome.get(agent, "")] += 1
+        return tallies
+    finally:
+        env.close()
+
+
+def rollout(
+    env, sides: dict[str, Side], env_name: str, seed: int, episode: int = 0, on_step=None
+) -> dict[str, str]:
+    """Play one episode of the match step by step (for trajectory plots and videos):
+    ``on_step(env)`` is called after the reset and after every step; returns the
+    outcome per agent. Same start state as episode ``episode`` of ``play``."""
+    from learner.contract.inference import NumpyActor
+    from learner.contract.runner import episode_seeds
+
+    policy_of, weights = seat_policies(env, sides)
+    actors = {a: NumpyActor(weights[p]) for a, p in policy_of.items() if p != SCRIPTED}
+    players = {a: envs.scripted(env_name, a) for a, p in policy_of.items() if p == SCRIPTED}
+    env_seed, rng = episode_seeds(seed + EVAL_SEED_OFFSET, 0, episode)
+    for player in players.values():
+        if hasattr(player, "reset"):
+            player.reset(seed=env_seed)
+    obs, _ = env.reset(seed=env_seed)
+    if on_step:
+        on_step(env)
+    outcome: dict[str, str] = {}
+    while env.agents:
+        actions = {}
+        for agent in env.agents:
+            if agent in actors:
+                actions[agent] = actors[agent].act(obs[agent][None], rng, True)[0][0]
+            else:
+                actions[agent] = players[agent](obs[agent])
+        obs, _, terms, truncs, infos = env.step(actions)
+        for agent, info in infos.items():
+            if terms.get(agent) or truncs.get(agent):
+                outcome[agent] = str((info or {}).get("outcome", ""))
+        if on_step:
+            on_step(env)
+    return outcome

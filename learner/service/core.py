@@ -1,0 +1,442 @@
+"""The learner service's logic, without gRPC or Ray: the global buffer, the
+counts, the training loop, the weights it publishes, its checkpoints.
+
+Every episode a worker sends ends in exactly one of: trained, stale (acted by
+weights older than ``max_policy_lag`` versions when its round was trained),
+rejected (at the door), duplicate (re-sent after a network drop), overflow
+(the buffer was full), or still buffered when the run ends.
+``status()["episodes_received"]`` is their sum. Episodes that never arrive are
+counted apart: lost (the worker process died mid-episode) and abandoned (a worker
+scaled away was stopped before its last episode was played and pushed).
+
+Collection and learning overlap: while ``update`` runs, new episodes go into a
+fresh buffer and workers keep acting with the previous version.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import Counter, deque
+from typing import Any, Protocol
+
+from learner.algo.factory import Algorithm
+from learner.contract.config import TrainConfig
+from learner.contract.episode import Episode
+from learner.contract.stats import round_stats
+from learner.contract.wire import encode_weights
+from learner.service.rundir import RunDir
+from learner.service.validate import Rejected, validate_episode
+
+
+class MetricsSink(Protocol):
+    """Where the core reports numbers (the Ray actor sends them to ``ray.util.metrics``)."""
+
+    def episode(self, worker_id: str, steps: int) -> None: ...
+    def rejected(self, reason: str) -> None: ...
+    def update(self, row: dict[str, Any], status: dict[str, Any]) -> None: ...
+
+
+class NoMetrics:
+    def episode(self, worker_id: str, steps: int) -> None:
+        pass
+
+    def rejected(self, reason: str) -> None:
+        pass
+
+    def update(self, row: dict[str, Any], status: dict[str, Any]) -> None:
+        pass
+
+
+class _Worker:
+    __slots__ = (
+        "incarnation",
+        "episodes",
+        "next_index",
+        "restarts",
+        "last_seen",
+        "steps",
+        "removed",
+    )
+
+    def __init__(self) -> None:
+        self.incarnation = ""
+        self.episodes = 0
+        self.steps = 0
+        self.next_index = 0
+        self.restarts = 0
+        self.last_seen = time.monotonic()
+        self.removed = False  # scaled away (until a new one of that name connects)
+
+
+class LearnerCore:
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        algo: Algorithm,
+        problem,
+        run: RunDir,
+        metrics: MetricsSink | None = None,
+        state: dict[str, Any] | None = None,
+    ):
+        self.cfg = cfg
+        self.algo = algo
+        self.problem = problem
+        self.run = run
+        self.metrics = metrics or NoMetrics()
+        self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)  # buffer or weights changed
+        self._buffer: deque[Episode] = deque()
+        self._buffer_steps = 0
+        self._max_buffer_steps = int(cfg.runtime.buffer_rounds * cfg.steps_per_round)
+        # the most env steps the buffer ever held: below the limit plus one episode
+        self.buffer_peak_steps = 0
+        self.counts: Counter = Counter()
+        self.rejected_by_reason: Counter = Counter()
+        self.env_steps = 0  # accepted
+        self.trained_env_steps = 0
+        self.rounds = 0
+        self.wall = 0.0
+        self.workers: dict[str, _Worker] = {}
+        self.lags: deque = deque(maxlen=512)
+        self._rate: deque = deque(maxlen=64)  # (time, accepted env steps)
+        self.last_row: dict[str, Any] = {}
+        self.done = False
+        self.target_scenes = cfg.scenes
+        self.placement: dict[str, dict[str, Any]] = {}  # "learner" / worker id -> its node
+        self.removed: list[dict[str, Any]] = []  # workers scaled away, in order
+        self.failed_workers: dict[str, dict[str, Any]] = {}  # given up on: error, restarts
+        self._started = time.monotonic()
+        self._wall_before = 0.0
+        if state is not None:
+            self._restore(state)
+        self._publish()
+
+    # -- the door -------------------------------------------------------------
+    def ingest(self, ep: Episode, incarnation: str = "", episode_index: int = -1) -> str:
+        """Take one decoded episode: ``"accepted"``, ``"stale"``, ``"duplicate"`` or
+        ``"overflow"``. Raises ``Rejected`` (counted).
+
+        A full buffer refuses at once (``"overflow"``) rather than making the pusher wait:
+        an episode that waited would be trained two versions after the one that acted it,
+        i.e. stale. ``buffer_full`` tells the weights streams, whose workers then pause
+        until the next version is out."""
+        try:  # outside the lock: the checks read only the episode and the spaces
+            validate_episode(
+                ep,
+                self.problem.specs,
+                self.problem.mapping,
+                self.algo.version,
+                allow_scripted=self.cfg.scripted_opponents > 0,
+            )
+        except Rejected as err:
+            self.count_reject(err.reason)
+            raise
+        with self._lock:
+            worker = self._see_worker(ep.worker_id, incarnation)
+            if 0 <= episode_index < worker.next_index and incarnation == worker.incarnation:
+                self.counts["duplicate"] += 1
+                self.counts["received"] += 1
+                return "duplicate"
+            self.counts["received"] += 1
+            if episode_index >= 0:
+                worker.next_index = max(worker.next_index, episode_index + 1)
+            steps = ep.num_steps
+            worker.episodes += 1
+            worker.steps += steps
+            if self._too_stale(ep):
+                self.counts["stale"] += 1
+                return "stale"
+            if self._buffer_steps >= self._max_buffer_steps:
+                self.counts["overflow"] += 1
+                self._changed.notify_all()  # weights streams tell their workers to pause
+                return "overflow"
+            self._buffer.append(ep)
+            self._buffer_steps += steps
+            self.buffer_peak_steps = max(self.buffer_peak_steps, self._buffer_steps)
+            self.env_steps += steps
+            self._rate.append((time.monotonic(), self.env_steps))
+            self._changed.notify_all()
+        self.metrics.episode(ep.worker_id, steps)
+        return "accepted"
+
+    def count_reject(self, reason: str) -> None:
+        """Count a message refused before it could be decoded (or authenticated)."""
+        with self._lock:
+            self._count_reject(reason)
+
+    def _count_reject(self, reason: str) -> None:
+        self.counts["received"] += 1
+        self.counts["rejected"] += 1
+        self.rejected_by_reason[reason] += 1
+        self.metrics.rejected(reason)
+
+    def _see_worker(self, worker_id: str, incarnation: str) -> _Worker:
+        worker = self.workers.setdefault(worker_id, _Worker())
+        if incarnation and incarnation != worker.incarnation:
+            if worker.incarnation:  # a new process: the old one died mid-episode
+                worker.restarts += 1
+                self.counts["lost"] += 1
+            worker.incarnation = incarnation
+            worker.removed = False
+        worker.last_seen = time.monotonic()
+        return worker
+
+    def forget(self, worker_id: str) -> None:
+        """A worker removed on purpose: a later one of the same name is no restart."""
+        with self._lock:
+            if worker_id in self.workers:
+                self.workers[worker_id].incarnation = ""
+
+    def worker_failed(self, worker_id: str, error: str, restarts: int) -> None:
+        """The driver gave up on a worker: Ray restarted it ``restarts`` times and it died
+        again (or its constructor raised). The run goes on with the others; the status
+        names it, with the error."""
+        with self._lock:
+            self.failed_workers[worker_id] = {"error": error, "restarts": restarts}
+
+    def place(self, name: str, where: dict[str, Any]) -> None:
+        """Record where a process of the run runs (``node_id``, ``hostname``, ``pid``)."""
+        with self._lock:
+            self.placement[name] = dict(where)
+
+    def remove_worker(self, worker_id: str, stats: dict[str, Any] | None) -> dict[str, Any]:
+        """A worker scaled away and ended: record whether its last episode was finished
+        (every episode it started reached the learner) or abandoned, and count the
+        abandoned ones (``episodes_abandoned``; like lost ones they never arrive).
+
+        ``stats`` is what its ``stop()`` returned, taken after it was told to finish (so
+        it started no episode after): ``episode_index`` episodes started, numbered across
+        restarts like the learner's ``next_episode_index``. ``None``: it did not answer
+        and was killed, mid-episode; one episode is counted abandoned."""
+        with self._lock:
+            worker = self.workers.get(worker_id)
+            received = worker.next_index if worker else 0
+            if stats is None or stats.get("error") or "episode_index" not in stats:
+                played = pushed = -1
+                abandoned = 1  # the episode it was playing; what it held unsent is unknown
+            else:
+                played, pushed = int(stats["episodes"]), int(stats["pushed"])
+                abandoned = max(int(stats["episode_index"]) - received, 0)
+            record = {
+                "worker_id": worker_id,
+                "last_episode": "abandoned" if abandoned else "finished",
+                "episodes": played,
+                "pushed": pushed,
+                "abandoned": abandoned,
+            }
+            if worker is not None:
+                worker.incarnation = ""  # as forget(): a later one of that name is no restart
+                worker.removed = True
+            self.counts["abandoned"] += abandoned
+            self.removed.append(record)
+        return record
+
+    def _lag(self, ep: Episode) -> int:
+        return self.algo.version - min(t.version for t in ep.trajectories.values())
+
+    def _too_stale(self, ep: Episode) -> bool:
+        return self._lag(ep) > self.cfg.max_policy_lag
+
+    # -- training -------------------------------------------------------------
+    def _drop_stale(self) -> None:
+        """Count out the buffered episodes that the next update may no longer use."""
+        keep = deque()
+        for ep in self._buffer:
+            if self._too_stale(ep):
+                self.counts["stale"] += 1
+                self._buffer_steps -= ep.num_steps
+            else:
+                keep.append(ep)
+        self._buffer = keep
+
+    def take_round(self, timeout: float | None = None) -> list[Episode] | None:
+        """Wait until the buffer holds a round of fresh episodes (``steps_per_round`` env
+        steps); take them all (at most ``buffer_rounds`` rounds). Leaving some behind would
+        only make them stale by the next round."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        need = self.cfg.steps_per_round
+        with self._lock:
+            while True:
+                left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
+                ok = self._changed.wait_for(lambda: self.done or self._buffer_steps >= need, left)
+                if not ok or self.done:
+                    return None
+                self._drop_stale()
+                if self._buffer_steps >= need:
+                    break
+            episodes, self._buffer, self._buffer_steps = list(self._buffer), deque(), 0
+            self.lags.extend(self._lag(ep) for ep in episodes)
+            self._changed.notify_all()
+            return episodes
+
+    def train_once(self, timeout: float | None = None) -> dict[str, Any] | None:
+        """One round: take, update, publish, log. ``None`` if no round came."""
+        episodes = self.take_round(timeout)
+        if episodes is None:
+            return None
+        steps = sum(ep.num_steps for ep in episodes)
+        got = time.perf_counter()
+        progress = min(self.trained_env_steps / self.cfg.steps, 1.0)
+        ingest_only = self.cfg.runtime.ingest_only
+        stats = {} if ingest_only else self.algo.update(episodes, progress)
+        done = time.perf_counter()
+        with self._lock:
+            self.counts["trained"] += len(episodes)
+            self.trained_env_steps += steps
+            self.rounds += 1
+            self.wall = time.monotonic() - self._started + self._wall_before
+            if self.trained_env_steps >= self.cfg.steps:
+                self.done = True
+            row = {
+                "charts/env_steps": self.trained_env_steps,
+                "updates": self.algo.version,
+                "episodes": self.counts["trained"],
+                "time": self.wall,
+                "charts/SPS": self._sps(),
+                "charts/update_seconds": done - got,
+                "charts/policy_lag": sum(self.lags) / max(len(self.lags), 1),
+                "buffer/episodes": len(self._buffer),
+                **round_stats(episodes),
+                **stats,
+            }
+            self.last_row = row
+        if not ingest_only:
+            self.run.log(row)
+            self._publish()
+            if self.rounds % self.cfg.checkpoint_every == 0 or self.done:
+                self.checkpoint()
+        elif self.done:
+            self._publish()  # tell the workers the run is over
+        self.metrics.update(row, self.status())
+        return row
+
+    def train_forever(self, stop: threading.Event) -> None:
+        while not stop.is_set() and not self.done:
+            self.train_once(timeout=0.5)
+
+    def stop(self) -> None:
+        with self._lock:
+            self.done = True
+            self._changed.notify_all()
+
+    # -- weights --------------------------------------------------------------
+    def _publish(self) -> None:
+        """Serialise the current actors once; every weights stream sends these bytes."""
+        msg = encode_weights(self.algo.version, self.algo.actor_weights(), self.done)
+        data = msg.SerializeToString()
+        with self._lock:
+            self._weights = (self.algo.version, data, self.done)
+            self._changed.notify_all()
+
+    def weights(self) -> tuple[int, bytes, bool]:
+        with self._lock:
+            return self._weights
+
+    @property
+    def buffer_full(self) -> bool:
+        return self._buffer_steps >= self._max_buffer_steps
+
+    def wait_weights(
+        self, have_version: int, timeout: float, full_told: bool = True
+    ) -> tuple[int, bytes, bool, bool]:
+        """``(version, bytes, done, buffer_full)`` once the published weights are newer than
+        ``have_version``, the run is done, or (unless ``full_told``) the buffer is full."""
+        with self._lock:
+            self._changed.wait_for(
+                lambda: (
+                    self._weights[0] > have_version
+                    or self._weights[2]
+                    or (not full_told and self.buffer_full)
+                ),
+                timeout,
+            )
+            return (*self._weights, self.buffer_full)
+
+    # -- checkpoints ----------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        with self._lock:
+            return {
+                "algo": self.algo.state_dict(),
+                "counters": {
+                    "env_steps": self.trained_env_steps,
+                    "episodes": self.counts["trained"],
+                    "rounds": self.rounds,
+                    "wall": self.wall,
+                },
+                "episode_index": {w: s.next_index for w, s in self.workers.items()},
+            }
+
+    def checkpoint(self):
+        return self.run.save_checkpoint(self.state(), self.algo.version)
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        self.algo.load_state_dict(state["algo"])
+        c = state["counters"]
+        self.trained_env_steps = self.env_steps = c["env_steps"]
+        self.counts["trained"] = c["episodes"]
+        self.rounds = c["rounds"]
+        self._wall_before = self.wall = c["wall"]  # a checkpoint before the next round keeps it
+        index = state.get("episode_index", {})
+        if isinstance(index, dict):
+            for worker_id, next_index in index.items():
+                self.workers.setdefault(worker_id, _Worker()).next_index = next_index
+        self.run.truncate_metrics(self.algo.version)
+
+    # -- status ---------------------------------------------------------------
+    def _sps(self) -> float:
+        if len(self._rate) < 2:
+            return 0.0
+        (t0, s0), (t1, s1) = self._rate[0], self._rate[-1]
+        return (s1 - s0) / (t1 - t0) if t1 > t0 else 0.0
+
+    def status(self) -> dict[str, Any]:
+        with self._lock:
+            now = time.monotonic()
+            row = self.last_row
+            return {
+                "version": self.algo.version,
+                "env_steps": self.env_steps,
+                "trained_env_steps": self.trained_env_steps,
+                "budget": self.cfg.steps,
+                "episodes_received": self.counts["received"],
+                "episodes_trained": self.counts["trained"],
+                "episodes_stale": self.counts["stale"],
+                "episodes_rejected": self.counts["rejected"],
+                "episodes_duplicate": self.counts["duplicate"],
+                "episodes_overflow": self.counts["overflow"],
+                "episodes_buffered": len(self._buffer),
+                "buffer_steps": self._buffer_steps,
+                "buffer_peak_steps": self.buffer_peak_steps,
+                "buffer_limit_steps": self._max_buffer_steps,
+                "episodes_lost": self.counts["lost"],
+                "episodes_abandoned": self.counts["abandoned"],
+                "rejected_by_reason": dict(self.rejected_by_reason),
+                "steps_per_second": self._sps(),
+                "mean_policy_lag": sum(self.lags) / max(len(self.lags), 1),
+                "workers": {
+                    w: {
+                        "episodes": s.episodes,
+                        "steps": s.steps,
+                        "next_episode_index": s.next_index,
+                        "restarts": s.restarts,
+                        "last_seen_seconds_ago": now - s.last_seen,
+                        "removed": s.removed,
+                    }
+                    for w, s in self.workers.items()
+                },
+                "failed_workers": {w: dict(f) for w, f in self.failed_workers.items()},
+                "policy_return": {
+                    k.split("/")[0]: v
+                    for k, v in row.items()
+                    if k.endswith("/charts/episodic_return")
+                },
+                "policy_success": {
+                    k.split("/")[0]: v for k, v in row.items() if k.endswith("/charts/success_rate")
+                },
+                "done": self.done,
+                "run_dir": str(self.run.path),
+                "target_scenes": self.target_scenes,
+                "placement": {k: dict(v) for k, v in self.placement.items()},
+                "removed": [dict(r) for r in self.removed],
+            }

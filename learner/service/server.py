@@ -1,0 +1,232 @@
+"""The learner's gRPC service: a thin shell around ``LearnerCore``.
+
+Every call must carry ``authorization: Bearer <run token>``; the server binds to
+127.0.0.1 unless told otherwise and serves TLS when given a certificate. The
+weights stream sends the bytes the core serialised once per version.
+
+A refused push ends its call with one status, and its reason is counted
+(``rejected_by_reason``) and starts the status details (``"reason: ..."``):
+
+- ``UNAUTHENTICATED``: missing or wrong token (``unauthenticated``);
+- ``RESOURCE_EXHAUSTED``: an episode over ``max_episode_bytes`` (``too_large``); one over
+  gRPC's own cap (twice that, plus 1 MiB) is refused by gRPC before it reaches us, uncounted;
+- ``INVALID_ARGUMENT``: bytes that are no ``Episode`` (``undecodable``), arrays that do not
+  decode (``learner.contract.wire``) or an episode that does not fit the run
+  (``learner.service.validate``).
+"""
+
+from __future__ import annotations
+
+import hmac
+import logging
+from concurrent import futures
+
+import grpc
+
+from learner.contract.client import AUTH_HEADER
+from learner.contract.wire import WireError, decode_episode, parse_episode
+from learner.service.core import LearnerCore
+from learner.service.validate import Rejected
+from protos import mpo_pb2 as pb
+
+log = logging.getLogger(__name__)
+SERVICE = "mpo.v1.Learner"
+
+
+class _Auth(grpc.ServerInterceptor):
+    """Refuse any call without the run's token (UNAUTHENTICATED), and count it."""
+
+    def __init__(self, token: str, core: LearnerCore):
+        self._expected = f"Bearer {token}".encode()
+        self._core = core
+
+        def deny(request, context):
+            context.abort(
+                grpc.StatusCode.UNAUTHENTICATED, "unauthenticated: missing or wrong run token"
+            )
+
+        self._deny_unary = grpc.unary_unary_rpc_method_handler(deny)
+        self._deny_stream = grpc.stream_unary_rpc_method_handler(deny)
+
+    def intercept_service(self, continuation, details):
+        meta = dict(details.invocation_metadata or ())
+        given = str(meta.get(AUTH_HEADER, "")).encode()
+        if hmac.compare_digest(given, self._expected):
+            return continuation(details)
+        self._core.count_reject("unauthenticated")
+        if details.method.endswith("/PushEpisodes"):
+            return self._deny_stream
+        return self._deny_unary
+
+
+class LearnerServicer:
+    def __init__(self, core: LearnerCore, max_episode_bytes: int, on_scale=None):
+        self.core = core
+        self.max_episode_bytes = max_episode_bytes
+        self.on_scale = on_scale
+
+    def PushEpisodes(self, request_iterator, context):
+        """Each request is the serialised bytes of an ``Episode``: parsed here, so that bytes
+        that are no message are refused and counted like any other malformed episode."""
+        accepted = stale = overflow = 0
+        for data in request_iterator:
+            if len(data) > self.max_episode_bytes:
+                self.core.count_reject("too_large")
+                context.abort(
+                    grpc.StatusCode.RESOURCE_EXHAUSTED,
+                    f"too_large: episode of {len(data)} bytes exceeds {self.max_episode_bytes}",
+                )
+            try:
+                msg = parse_episode(data)
+                ep = decode_episode(msg)
+            except WireError as err:
+                self.core.count_reject(err.reason)
+                context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
+            try:
+                result = self.core.ingest(ep, msg.incarnation, msg.episode_index)
+            except Rejected as err:
+                context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
+            accepted += result == "accepted"
+            stale += result == "stale"
+            overflow += result == "overflow"
+        return pb.PushSummary(accepted=accepted, stale=stale, overflow=overflow)
+
+    def StreamWeights(self, request, context):
+        """Yields serialised ``Weights`` (bytes): the current version, then each new one, and
+        a ``buffer_full`` notice (no actors) once per version when the buffer fills."""
+        have, full_told = request.have_version, True
+        while context.is_active():
+            version, data, done, full = self.core.wait_weights(have, 1.0, full_told)
+            if version > have or done:
+                yield data
+                have, full_told = version, False
+                if done:
+                    return
+            elif full and not full_told:
+                yield pb.Weights(version=version, buffer_full=True).SerializeToString()
+                full_told = True
+
+    def GetStatus(self, request, context):
+        return status_message(self.core.status())
+
+    def Scale(self, request, context):
+        if request.scenes < 0:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, "scenes must be >= 0")
+        self.core.target_scenes = request.scenes
+        if self.on_scale is not None:
+            self.on_scale(request.scenes)
+        return pb.ScaleReply(target_scenes=request.scenes)
+
+    def Checkpoint(self, request, context):
+        path = self.core.checkpoint()
+        return pb.CheckpointReply(path=str(path), version=self.core.algo.version)
+
+
+def status_message(s: dict) -> pb.Status:
+    msg = pb.Status(
+        version=s["version"],
+        env_steps=s["env_steps"],
+        trained_env_steps=s["trained_env_steps"],
+        budget=s["budget"],
+        episodes_received=s["episodes_received"],
+        episodes_trained=s["episodes_trained"],
+        episodes_stale=s["episodes_stale"],
+        episodes_rejected=s["episodes_rejected"],
+        episodes_buffered=s["episodes_buffered"],
+        episodes_lost=s["episodes_lost"],
+        steps_per_second=s["steps_per_second"],
+        done=s["done"],
+        run_dir=s["run_dir"],
+        mean_policy_lag=s["mean_policy_lag"],
+        target_scenes=s["target_scenes"],
+        episodes_abandoned=s["episodes_abandoned"],
+        episodes_duplicate=s["episodes_duplicate"],
+        episodes_overflow=s["episodes_overflow"],
+    )
+    msg.rejected_by_reason.update(s["rejected_by_reason"])
+    msg.policy_return.update(s["policy_return"])
+    msg.policy_success.update(s["policy_success"])
+    failed = s.get("failed_workers", {})
+    for worker_id, w in s["workers"].items():
+        f = failed.get(worker_id, {})
+        msg.workers.add(
+            worker_id=worker_id,
+            episodes=w["episodes"],
+            next_episode_index=w["next_episode_index"],
+            restarts=max(w["restarts"], f.get("restarts", 0)),
+            last_seen_seconds_ago=w["last_seen_seconds_ago"],
+            removed=w["removed"],
+            failed=f.get("error", ""),
+        )
+    for worker_id, f in failed.items():  # failed before it ever pushed an episode
+        if worker_id not in s["workers"]:
+            msg.workers.add(worker_id=worker_id, restarts=f["restarts"], failed=f["error"])
+    for r in s["removed"]:
+        msg.removed.add(**r)
+    for name, where in s["placement"].items():
+        msg.placement[name].CopyFrom(pb.Placement(**where))
+    return msg
+
+
+def _handlers(servicer: LearnerServicer) -> grpc.GenericRpcHandler:
+    ser = pb.PushSummary.SerializeToString
+    return grpc.method_handlers_generic_handler(
+        SERVICE,
+        {
+            # no request deserializer: the servicer parses the bytes and counts a failure
+            "PushEpisodes": grpc.stream_unary_rpc_method_handler(servicer.PushEpisodes, None, ser),
+            # identity serializer: the core already holds the bytes of each version
+            "StreamWeights": grpc.unary_stream_rpc_method_handler(
+                servicer.StreamWeights, pb.WeightsRequest.FromString, lambda b: b
+            ),
+            "GetStatus": grpc.unary_unary_rpc_method_handler(
+                servicer.GetStatus, pb.StatusRequest.FromString, pb.Status.SerializeToString
+            ),
+            "Scale": grpc.unary_unary_rpc_method_handler(
+                servicer.Scale, pb.ScaleRequest.FromString, pb.ScaleReply.SerializeToString
+            ),
+            "Checkpoint": grpc.unary_unary_rpc_method_handler(
+                servicer.Checkpoint,
+                pb.CheckpointRequest.FromString,
+                pb.CheckpointReply.SerializeToString,
+            ),
+        },
+    )
+
+
+def serve(
+    core: LearnerCore,
+    token: str,
+    host: str = "127.0.0.1",
+    port: int = 0,
+    max_episode_bytes: int = 32 << 20,
+    tls_cert: str = "",
+    tls_key: str = "",
+    max_workers: int = 128,
+    on_scale=None,
+) -> tuple[grpc.Server, int]:
+    """Start the gRPC server; returns it and the bound port."""
+    servicer = LearnerServicer(core, max_episode_bytes, on_scale)
+    options = [
+        # grpc's own hard cap sits above ours, so that we can count the refusal
+        ("grpc.max_receive_message_length", 2 * max_episode_bytes + (1 << 20)),
+        ("grpc.max_send_message_length", 256 << 20),
+    ]
+    server = grpc.server(
+        futures.ThreadPoolExecutor(max_workers=max_workers, thread_name_prefix="learner-rpc"),
+        interceptors=[_Auth(token, core)],
+        options=options,
+        maximum_concurrent_rpcs=max_workers - 4,
+    )
+    server.add_generic_rpc_handlers((_handlers(servicer),))
+    address = f"{host}:{port}"
+    if tls_cert:
+        with open(tls_cert, "rb") as c, open(tls_key, "rb") as k:
+            creds = grpc.ssl_server_credentials([(k.read(), c.read())])
+        bound = server.add_secure_port(address, creds)
+    else:
+        bound = server.add_insecure_port(address)
+    if bound == 0:
+        raise OSError(f"learner: cannot bind {address}")
+    server.start()
+    return server, bound

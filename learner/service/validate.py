@@ -1,0 +1,100 @@
+"""The door: every episode is checked against the policies' spaces before it
+can touch the buffer. A rejected episode changes nothing; its ``reason`` is
+counted and sent back as the gRPC status detail."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from learner.contract.episode import Episode
+from learner.contract.mapping import PolicyMapping, PolicySpec
+from learner.contract.stats import SCRIPTED
+from learner.contract.wire import WireError
+
+MAX_EPISODE_STEPS = 100_000
+
+
+class Rejected(WireError):
+    """An episode that does not fit the run."""
+
+
+def validate_episode(
+    ep: Episode,
+    specs: dict[str, PolicySpec],
+    mapping: PolicyMapping,
+    current_version: int,
+    max_steps: int = MAX_EPISODE_STEPS,
+    allow_scripted: bool = False,
+) -> None:
+    """Raise ``Rejected(reason, message)`` unless ``ep`` fits the run exactly. With
+    ``allow_scripted``, an agent may be recorded as played by its scripted player."""
+    if ep.scene_id < 0:
+        raise Rejected("bad_scene", f"scene_id {ep.scene_id} is negative")
+    agents = set(ep.trajectories)
+    known = set(mapping.agents)
+    if agents - known:
+        raise Rejected("unknown_agent", f"unknown agents {sorted(agents - known)}")
+    if known - agents:
+        raise Rejected("missing_agent", f"episode lacks agents {sorted(known - agents)}")
+    scripted = 0
+    for agent, traj in ep.trajectories.items():
+        expected = mapping.policy_for(agent, ep.scene_id)
+        if allow_scripted and traj.policy_id == SCRIPTED:
+            scripted += 1
+            if scripted == len(ep.trajectories):
+                raise Rejected("no_learner", "every agent of the episode is scripted")
+            _check_columns(agent, traj, specs[expected], max_steps)
+            continue
+        spec = specs.get(traj.policy_id)
+        if spec is None:
+            raise Rejected("unknown_policy", f"{agent}: unknown policy {traj.policy_id!r}")
+        if expected != traj.policy_id:
+            raise Rejected(
+                "wrong_policy",
+                f"{agent}: policy {traj.policy_id!r} does not play this agent in scene "
+                f"{ep.scene_id}",
+            )
+        if traj.version > current_version:
+            raise Rejected(
+                "future_version",
+                f"{agent}: version {traj.version} is newer than the learner's {current_version}",
+            )
+        if traj.version < 0:
+            raise Rejected("bad_version", f"{agent}: version {traj.version} is negative")
+        _check_columns(agent, traj, spec, max_steps)
+
+
+def _expect(agent: str, name: str, a: np.ndarray, shape: tuple, dtype: str) -> None:
+    if a.dtype.name != dtype:
+        raise Rejected("bad_dtype", f"{agent}.{name}: dtype {a.dtype.name}, expected {dtype}")
+    if a.shape != shape:
+        raise Rejected("bad_shape", f"{agent}.{name}: shape {a.shape}, expected {shape}")
+
+
+def _check_columns(agent: str, traj, spec: PolicySpec, max_steps: int) -> None:
+    T = int(traj.rewards.shape[0]) if traj.rewards.ndim == 1 else -1
+    if T <= 0:
+        raise Rejected("empty", f"{agent}: rewards must be a non-empty [T] array")
+    if T > max_steps:
+        raise Rejected("too_long", f"{agent}: {T} steps exceed the limit of {max_steps}")
+    _expect(agent, "rewards", traj.rewards, (T,), "float32")
+    _expect(agent, "obs", traj.obs, (T, spec.obs_dim), "float32")
+    _expect(agent, "last_obs", traj.last_obs, (spec.obs_dim,), "float32")
+    _expect(agent, "logp", traj.logp, (T, spec.logp_dim), "float32")
+    for name in ("terminated", "truncated", "success"):
+        _expect(agent, name, traj.column(name), (T,), "bool")
+    if spec.discrete:
+        _expect(agent, "actions", traj.actions, (T,), "int64")
+        if traj.actions.min() < 0 or traj.actions.max() >= spec.act_dim:
+            raise Rejected("bad_action", f"{agent}.actions: outside 0..{spec.act_dim - 1}")
+    else:
+        _expect(agent, "actions", traj.actions, (T, spec.act_dim), "float32")
+    for name in ("obs", "last_obs", "logp", "rewards", "actions"):
+        a = traj.column(name)
+        if a.dtype.kind == "f" and not np.isfinite(a).all():
+            raise Rejected("not_finite", f"{agent}.{name}: holds NaN or infinite values")
+    ended = traj.terminated | traj.truncated
+    if not ended[-1] or ended[:-1].any():
+        raise Rejected(
+            "bad_episode_end", f"{agent}: must end (terminated or truncated) at its last step only"
+        )

@@ -1,0 +1,118 @@
+"""The selector on a crafted round of three 2v1 episodes (hand-computed).
+
+Striker returns of the round: blue 10 (won), 2, 0; red -1, 8, 3 (won).
+Sorted: 10, 8, 3, 2, 0, -1; top 40 % of 6 = ceil(2.4) = 3 -> threshold 3.
+So blue ep0 and red ep2 are complete, red ep1 (8) is auxiliary, the rest plain.
+Goalie returns 0, 1, 2: top ceil(1.2) = 2 -> threshold 1.
+"""
+
+import math
+
+import pytest
+
+from learner.algo.selector import aux_threshold, label_round, select
+from learner.contract.config import SelectorConfig
+from tests.support.fixtures import episode, spread, traj
+
+KINDS = {"blue_striker": "striker", "red_striker": "striker", "blue_goalie": "goalie"}
+
+
+def _round():
+    def ep(i, blue, red, goalie):
+        return episode(
+            traj("blue_striker", "blue_striker", spread(blue[0], blue[1]), blue[2]),
+            traj("red_striker", "red_striker", spread(red[0], red[1]), red[2]),
+            traj("blue_goalie", "blue_goalie", spread(goalie[0], goalie[1])),
+            scene_id=i,
+        )
+
+    return [
+        ep(0, (10, 4, True), (-1, 4, False), (0, 4)),
+        ep(1, (2, 2, False), (8, 6, False), (1, 6)),
+        ep(2, (0, 3, False), (3, 3, True), (2, 3)),
+    ]
+
+
+def _chosen(chosen, pid):
+    return [(s.episode.scene_id, s.agent, s.label, s.borrowed) for s in chosen[pid]]
+
+
+def test_threshold_is_smallest_of_the_top_fraction():
+    assert aux_threshold([10, -1, 2, 8, 0, 3], 0.4) == 3
+    assert aux_threshold([0, 1, 2], 0.4) == 1
+    assert aux_threshold([1.0, 2.0], 0.0) == math.inf
+
+
+def test_labels():
+    labelled, thresholds = label_round(_round(), KINDS, 0.4)
+    labels = {(ep.scene_id, agent): label for ep, agent, label in labelled}
+    assert thresholds == {"striker": 3.0, "goalie": 1.0}
+    assert labels[(0, "blue_striker")] == "complete"
+    assert labels[(2, "red_striker")] == "complete"
+    assert labels[(1, "red_striker")] == "auxiliary"
+    assert labels[(2, "red_striker")] == "complete"
+    assert [labels[(i, "blue_goalie")] for i in range(3)] == ["plain", "auxiliary", "auxiliary"]
+    assert sum(v == "plain" for v in labels.values()) == 4
+
+
+def test_sharing_between_policies_of_one_kind():
+    chosen, counts = select(_round(), KINDS, SelectorConfig())
+    blue = counts["blue_striker"]
+    # own: 3 trajectories, 4 + 2 + 3 = 9 steps; cap 1.0 * 9: red ep2 (3 steps, complete)
+    # then red ep1 (6 steps, auxiliary): 3 + 6 = 9 <= 9
+    assert (blue.own_trajs, blue.own_steps, blue.own_complete) == (3, 9, 1)
+    assert (blue.borrowed_trajs, blue.borrowed_steps) == (2, 9)
+    assert (blue.borrowed_complete, blue.borrowed_auxiliary, blue.capped_trajs) == (1, 1, 0)
+    assert _chosen(chosen, "blue_striker")[3:] == [
+        (2, "red_striker", "complete", True),
+        (1, "red_striker", "auxiliary", True),
+    ]
+    red = counts["red_striker"]
+    assert (red.own_trajs, red.own_steps, red.own_complete, red.own_auxiliary) == (3, 13, 1, 1)
+    assert (red.borrowed_trajs, red.borrowed_steps) == (1, 4)  # blue ep0, the only effective one
+    goalie = counts["blue_goalie"]
+    assert (goalie.own_trajs, goalie.borrowed_trajs) == (3, 0)  # no other goalie policy
+
+
+def test_cap():
+    chosen, counts = select(_round(), KINDS, SelectorConfig(share_ratio=0.5))
+    blue = counts["blue_striker"]
+    # cap floor(0.5 * 9) = 4: red ep2 (3) fits, red ep1 (6) does not
+    assert (blue.borrowed_trajs, blue.borrowed_steps, blue.capped_trajs) == (1, 3, 1)
+    red = counts["red_striker"]  # cap floor(6.5) = 6: blue ep0 (4) fits
+    assert (red.borrowed_trajs, red.borrowed_steps, red.capped_trajs) == (1, 4, 0)
+    _, none = select(_round(), KINDS, SelectorConfig(share_ratio=0.0))
+    assert none["blue_striker"].borrowed_trajs == 0
+    assert none["blue_striker"].capped_trajs == 2
+
+
+def test_own_effective_only():
+    chosen, counts = select(_round(), KINDS, SelectorConfig(own="effective"))
+    blue = counts["blue_striker"]
+    # own: only ep0 (complete), 4 steps; cap 4: red ep2 (3) fits, red ep1 (6) capped
+    assert (blue.own_trajs, blue.own_steps, blue.own_skipped) == (1, 4, 2)
+    assert (blue.borrowed_trajs, blue.borrowed_steps, blue.capped_trajs) == (1, 3, 1)
+    red = counts["red_striker"]
+    assert (red.own_trajs, red.own_steps, red.own_skipped) == (2, 9, 1)
+    assert [c[0] for c in _chosen(chosen, "red_striker")] == [1, 2, 0]
+
+
+def test_disabled_selector_trains_on_own_only():
+    chosen, counts = select(_round(), KINDS, SelectorConfig(enabled=False))
+    for pid in KINDS:
+        assert all(not s.borrowed for s in chosen[pid])
+        assert counts[pid].own_trajs == 3
+    assert sum(len(v) for v in chosen.values()) == 9
+
+
+def test_counts_add_up():
+    chosen, counts = select(_round(), KINDS, SelectorConfig())
+    for pid, n in counts.items():
+        steps = sum(len(s.trajectory) for s in chosen[pid])
+        assert steps == n.own_steps + n.borrowed_steps
+        assert len(chosen[pid]) == n.own_trajs + n.borrowed_trajs
+
+
+@pytest.mark.parametrize("fraction, expected", [(0.1, 10), (0.2, 8), (0.5, 3), (1.0, -1)])
+def test_threshold_fraction(fraction, expected):
+    assert aux_threshold([10, -1, 2, 8, 0, 3], fraction) == expected

@@ -1,0 +1,253 @@
+"""A real two-node Ray cluster on one machine, started with ``ray start``: a head with
+the custom resource ``scenes`` and a second node with ``learner`` and ``scenes``.
+``ray job submit -- mpo train --address auto`` must put the learner on the node with
+``learner`` (not the head, where the job's driver runs: without the resource Ray puts
+such an actor on either node) and spread the scene workers over both nodes.
+
+The cluster is this test's own: its own temp dir and ports, so the session's local
+Ray (``ray_session``) and any other Ray on the machine are left alone; no ``ray.init``
+here, and no ``ray stop`` (which stops every Ray on the machine): the finalizer ends
+exactly the processes of this cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+import ray  # noqa: F401  (puts Ray's bundled psutil on the path; no ray.init here)
+
+from learner.app.cli.main import main
+from tests.support.helpers import counts_add_up
+
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
+
+BIN = Path(sys.executable).parent  # the ray and mpo commands of this environment
+SCENES, STEPS = 4, 8_192
+
+
+def _free_ports(n: int) -> list[int]:
+    socks = []
+    try:
+        for _ in range(n):
+            s = socket.socket()
+            s.bind(("127.0.0.1", 0))
+            socks.append(s)
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+class TwoNodes:
+    """``ray start --head`` and a second ``ray start --address`` on this machine.
+
+    Socket paths must stay under ~107 characters, so the temp dirs are short ones of
+    the system's temp folder, not pytest's ``tmp_path``."""
+
+    def __init__(self) -> None:
+        self.root = Path(tempfile.mkdtemp(prefix="mpo-mn-"))
+        ports = iter(_free_ports(15))
+        self.gcs_port, self.dashboard_port = next(ports), next(ports)
+        self.env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+        self.env["RAY_USAGE_STATS_ENABLED"] = "0"
+        self._ports = ports
+
+    @property
+    def dashboard(self) -> str:
+        return f"http://127.0.0.1:{self.dashboard_port}"
+
+    def _node_ports(self) -> list[str]:
+        p = self._ports
+        return [
+            f"--node-manager-port={next(p)}",
+            f"--object-manager-port={next(p)}",
+            f"--runtime-env-agent-port={next(p)}",
+            f"--dashboard-agent-listen-port={next(p)}",
+            f"--dashboard-agent-grpc-port={next(p)}",
+            f"--metrics-export-port={next(p)}",
+        ]
+
+    def _ray(self, *args: str, timeout: float = 90) -> str:
+        done = subprocess.run(
+            [str(BIN / "ray"), *args],
+            cwd=self.root,  # also the job driver's working directory
+            env=self.env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+        assert done.returncode == 0, f"ray {args[0]} failed:\n{done.stdout}\n{done.stderr}"
+        return done.stdout
+
+    def start(self) -> None:
+        common = ["--node-ip-address=127.0.0.1", "--object-store-memory=200000000"]
+        self._ray(
+            "start",
+            "--head",
+            f"--port={self.gcs_port}",
+            "--num-cpus=4",
+            "--resources=" + json.dumps({"scenes": 2}),
+            f"--temp-dir={self.root}",
+            "--include-dashboard=true",
+            "--dashboard-host=127.0.0.1",
+            f"--dashboard-port={self.dashboard_port}",
+            f"--ray-client-server-port={next(self._ports)}",
+            "--disable-usage-stats",
+            *common,
+            *self._node_ports(),
+        )
+        self._ray(
+            "start",
+            f"--address=127.0.0.1:{self.gcs_port}",
+            "--num-cpus=4",
+            "--resources=" + json.dumps({"learner": 1, "scenes": 2}),
+            f"--temp-dir={self.root / 'b'}",
+            "--disable-usage-stats",
+            *common,
+            *self._node_ports(),
+        )
+
+    def nodes(self, want: int, timeout: float = 60) -> list[dict]:
+        """The alive nodes (state API over the dashboard), once ``want`` have joined."""
+        deadline = time.monotonic() + timeout
+        while True:
+            out = self._ray("list", "nodes", f"--address={self.dashboard}", "--format=json")
+            nodes = [n for n in json.loads(out) if n["state"] == "ALIVE"]
+            if len(nodes) >= want or time.monotonic() > deadline:
+                return nodes
+            time.sleep(1)
+
+    def processes(self) -> list:
+        """Every process of this cluster: those naming its temp dir or its GCS port (the
+        Ray client server), and all their descendants (workers rename themselves)."""
+        import psutil
+
+        mine: dict[int, psutil.Process] = {}
+        gcs = f":{self.gcs_port}"
+        for proc in psutil.process_iter(["cmdline"]):
+            try:
+                cmd = " ".join(proc.info["cmdline"] or [])
+                if str(self.root) in cmd or ("ray" in cmd and gcs in cmd):
+                    mine[proc.pid] = proc
+                    for child in proc.children(recursive=True):
+                        mine[child.pid] = child
+            except psutil.Error:
+                continue
+        mine.pop(os.getpid(), None)
+        return list(mine.values())
+
+    def stop(self) -> list:
+        """End this cluster's processes (SIGTERM, then SIGKILL); returns any survivors."""
+        import psutil
+
+        procs = self.processes()
+        for proc in procs:
+            try:
+                proc.terminate()
+            except psutil.Error:
+                pass
+        _, alive = psutil.wait_procs(procs, timeout=10)
+        for proc in alive:
+            try:
+                proc.kill()
+            except psutil.Error:
+                pass
+        psutil.wait_procs(alive, timeout=5)
+        left = self.processes()
+        shutil.rmtree(self.root, ignore_errors=True)
+        return left
+
+
+@pytest.fixture
+def two_nodes():
+    cluster = TwoNodes()
+    try:
+        cluster.start()
+        yield cluster
+    finally:
+        cluster.stop()
+
+
+def _live_status(run: Path, job: subprocess.Popen, capsys) -> dict | None:
+    """``mpo status --run --json`` of the running job, once every process is placed."""
+    while job.poll() is None:
+        if (run / "learner_address").exists():
+            capsys.readouterr()
+            if main(["status", "--run", str(run), "--json"]) == 0:
+                s = json.loads(capsys.readouterr().out)
+                if len(s["placement"]) == SCENES + 1:
+                    return s
+        time.sleep(0.5)
+    return None
+
+
+def test_learner_on_its_node_and_scenes_on_both(two_nodes, tmp_path, capsys):
+    nodes = two_nodes.nodes(want=2)
+    assert len(nodes) == 2, nodes
+    head = next(n["node_id"] for n in nodes if n["is_head_node"])
+    learner_node = next(n["node_id"] for n in nodes if "learner" in n["resources_total"])
+    assert learner_node != head
+    run = tmp_path / "run"
+    t0 = time.monotonic()
+    submit = subprocess.Popen(
+        [
+            str(BIN / "ray"),
+            "job",
+            "submit",
+            f"--address={two_nodes.dashboard}",
+            "--",
+            str(BIN / "mpo"),
+            "train",
+            "--address=auto",
+            "--env=usv",
+            f"--steps={STEPS}",
+            f"--scenes={SCENES}",
+            "--eval-episodes=0",
+            f"--out={run}",
+            "--no-progress",
+        ],
+        cwd=two_nodes.root,
+        env=two_nodes.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        live = _live_status(run, submit, capsys)
+        out, _ = submit.communicate(timeout=150)
+    finally:
+        if submit.poll() is None:
+            submit.kill()
+            submit.communicate()
+    wall = time.monotonic() - t0
+    assert submit.returncode == 0, out[-4000:]
+    print(f"two-node job: {wall:.0f}s from submit to the end")
+
+    summary = json.loads((run / "summary.json").read_text())
+    placement = summary["placement"]
+    assert placement["learner"]["node_id"] == learner_node
+    scenes = {f"scene-{i}": placement[f"scene-{i}"]["node_id"] for i in range(SCENES)}
+    assert set(scenes.values()) == {head, learner_node}, scenes  # SPREAD: both nodes
+    # four processes of their own, on this machine
+    assert len({placement[f"scene-{i}"]["pid"] for i in range(SCENES)}) == SCENES
+    assert {p["hostname"] for p in placement.values()} == {socket.gethostname()}
+    assert summary["env_steps"] >= STEPS
+    assert sorted(summary["workers"]) == sorted(scenes)
+    assert all(w["episodes"] > 0 for w in summary["workers"].values())
+    counts = {**summary["counts"]}
+    assert counts_add_up(counts) and counts["episodes_lost"] == 0
+    # the live status told the same, while the job ran
+    assert live is not None, "mpo status never showed every process placed"
+    assert live["placement"]["learner"]["node_id"] == learner_node
+    assert {live["placement"][k]["node_id"] for k in scenes} == {head, learner_node}
+
+    assert two_nodes.stop() == []  # no process of the cluster is left
