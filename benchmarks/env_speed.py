@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -21,9 +20,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
-
-import envs  # noqa: E402
+import envs
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "env_speed.json"
 

@@ -3,6 +3,10 @@
     python benchmarks/faults.py                       # USV, 2 scenes, 5 kills 20 s apart
     python benchmarks/faults.py --env tests.support.toy_env:WalkEnv --kills 3 --every 10
 
+Run it from the repo root (the project installed, ``pip install -e .``): an env named
+``module:callable`` such as the toy walk scene in ``tests/support/`` is imported from the
+working directory, here and in the Ray workers.
+
 1. Scene worker restarts: a training run (embedded Ray) whose scene workers are SIGKILLed
    in turn every ``--every`` seconds. Per kill: seconds from the SIGKILL until Ray's new
    process answers a call (``actor_back``) and until the learner has the new process's
@@ -33,18 +37,17 @@ import tempfile
 import time
 from pathlib import Path
 
+import ray
+import yaml
+
+from learner.app.job import Job
+from learner.contract.client import LearnerClient
+from learner.contract.config import TrainConfig
+from learner.service.ray_init import init_ray
+from learner.service.rundir import RunDir, atomic_torch_save
+
+# the repo root: the working directory and PYTHONPATH of the ``mpo train`` subprocesses
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # run from anywhere
-
-import ray  # noqa: E402
-import yaml  # noqa: E402
-
-from learner.app.distributed import Job  # noqa: E402
-from learner.contract.client import LearnerClient  # noqa: E402
-from learner.contract.config import TrainConfig  # noqa: E402
-from learner.service.ray_init import init_ray  # noqa: E402
-from learner.service.rundir import RunDir, atomic_torch_save  # noqa: E402
-
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "faults.json"
 
 

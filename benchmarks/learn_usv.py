@@ -6,27 +6,62 @@ scripted attacker, and the scripted pair as the bar to beat.
     python benchmarks/learn_usv.py --steps 500000 --scripted-opponents 0.5 --out /tmp/l.json
 
 Prints a table and writes JSON (budget, wall-clock, the success rates with Wilson 95 %
-intervals, and the learning curve rows). Runs in one process (``mpo train --serial``'s
-trainer), so its wall-clock is that of one core for acting and learning alike.
+intervals, and a lean learning curve: at most ``CURVE_POINTS`` of its rows, in the columns
+``lean_curve`` keeps; the full curve, every column of every update, stays in the run
+directory's ``metrics.jsonl``, whose path the JSON gives). Runs in one process (``mpo
+train --serial``'s trainer), so its wall-clock is that of one core for acting and
+learning alike.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import platform
-import sys
 import time
 from pathlib import Path
+from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
-
-from learner.app.serial import SerialTrainer  # noqa: E402
-from learner.contract.config import TrainConfig  # noqa: E402
-from learner.eval.evaluate import evaluate  # noqa: E402
-from learner.eval.matchup import wilson  # noqa: E402
+from learner.app.serial import SerialTrainer
+from learner.contract.config import TrainConfig
+from learner.eval.evaluate import evaluate
+from learner.eval.matchup import wilson
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "learn_usv.json"
+CURVE_POINTS = 200  # rows of the curve kept in the JSON, at most
+CURVE_KEYS = ("updates", "charts/env_steps", "time")  # per row
+POLICY_KEYS = (  # per policy, "<pid>/<key>"
+    "charts/episodic_return",
+    "charts/success_rate",
+    "losses/entropy",
+    "charts/learning_rate",
+)
+
+
+def lean_curve(rows: list[dict[str, Any]], metrics: str, points: int = CURVE_POINTS) -> dict:
+    """A run's learning curve (its ``metrics.jsonl`` rows, one per update) as the results
+    JSON keeps it: every k-th row from the first, and the last, at most ``points`` rows, one
+    list per column (``None`` where a row lacks it), the columns ``CURVE_KEYS`` and, per
+    policy, ``POLICY_KEYS``; the values as logged."""
+    every = max(1, math.ceil(len(rows) / max(1, points - 1)))
+    picked = rows[::every]
+    if rows and picked[-1] is not rows[-1]:
+        picked.append(rows[-1])
+    pids = sorted(
+        {k.split("/")[0] for r in rows for k in r if k.endswith("/charts/episodic_return")}
+    )
+    keys = [*CURVE_KEYS, *(f"{pid}/{key}" for pid in pids for key in POLICY_KEYS)]
+    which = "all" if every == 1 else f"rows 1, {1 + every}, {1 + 2 * every}, ... and the last"
+    return {
+        "metrics": metrics,
+        "note": f"{which} of the {len(rows)} rows of {metrics} (one per update), in these "
+        "columns; that file has every row and every column",
+        "rows": len(rows),
+        "every": every,
+        "series": {k: [r.get(k) for r in picked] for k in keys if any(k in r for r in rows)},
+    }
 
 
 def main() -> None:
@@ -107,10 +142,10 @@ def main() -> None:
                 "train_seconds": train_seconds,
                 "machine": {
                     "python": platform.python_version(),
-                    "cpus": __import__("os").cpu_count(),
+                    "cpus": os.cpu_count(),
                 },
                 "results": rows,
-                "curve": trainer.run.metrics(),
+                "curve": lean_curve(trainer.run.metrics(), str(args.run / "metrics.jsonl")),
             },
             indent=1,
         )

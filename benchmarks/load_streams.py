@@ -5,7 +5,7 @@ trains. Does its memory stay bounded, and what gets through?
 What runs where:
 
 - this process: the learner as a run has it, ``serve()`` over a ``LearnerCore`` of the toy
-  walk scene (``tests/learner/toy_env.py``, episodes of at most 8 steps, under 1 kB), PPO
+  walk scene (``tests/support/toy_env.py``, episodes of at most 8 steps, under 1 kB), PPO
   updating on each round in its own thread (``train_forever``; not ``ingest_only``), the
   buffer bounded by ``runtime.buffer_rounds`` (default 1.25 rounds of ``--round`` steps);
 - ``--procs`` pusher processes sharing the streams. Each stream is a scene worker's pair of
@@ -26,8 +26,11 @@ memory (VmRSS) and the buffer.
     python benchmarks/load_streams.py                     # 32 streams, 30 s, 10 % invalid
     python benchmarks/load_streams.py --streams 8 --seconds 5 --out /tmp/load.json
 
-Prints a table and writes JSON (``--out``); nothing is asserted here (``tests/runtime/
-test_load.py`` runs the same code for a few seconds and asserts the bounds and the counts).
+Run it from the repo root (the project installed, ``pip install -e .``): the toy walk
+scene ``tests.support.toy_env:WalkEnv`` is imported from the working directory.
+
+Prints a table and writes JSON (``--out``); nothing is asserted here (``tests/learner/
+service/test_load.py`` runs the same code for a few seconds and asserts the bounds and the counts).
 """
 
 from __future__ import annotations
@@ -38,7 +41,6 @@ import multiprocessing as mp
 import os
 import queue
 import random
-import sys
 import tempfile
 import threading
 import time
@@ -49,11 +51,9 @@ from typing import Any
 import grpc
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
-
 # the pusher processes import this module too: they need the protos and grpc only, so
 # the learner's modules (torch) are imported where the learner is built
-from protos import mpo_pb2 as pb  # noqa: E402
+from protos import mpo_pb2 as pb
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "load_streams.json"
 TOY = "tests.support.toy_env:WalkEnv"

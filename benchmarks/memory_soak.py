@@ -14,17 +14,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
+import ray
 
-import ray  # noqa: E402
-
-from learner.app.distributed import Job  # noqa: E402
-from learner.contract.config import TrainConfig  # noqa: E402
-from learner.service.ray_init import init_ray  # noqa: E402
+from learner.app.job import Job
+from learner.contract.config import TrainConfig
+from learner.service.ray_init import init_ray
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "memory_soak.json"
 

@@ -11,15 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
-
-from envs.soccer import AGENTS, SoccerEnv, make_scripted  # noqa: E402
+from envs.soccer import AGENTS, SoccerEnv, make_scripted
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "scripted_soccer.json"
 

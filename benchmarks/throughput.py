@@ -16,14 +16,14 @@ and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
    the run's ``metrics.jsonl`` (``time``, ``charts/update_seconds``) placed on this
    process's clock; ``status()`` is polled every 0.1 s, and the accepted steps of each poll
    interval are split between "during an update" and "between updates".
-4. ``update``: samples/s (transitions x epochs / s) of ``PPOAlgorithm._train`` on the
+4. ``update``: samples/s (transitions x epochs / s) of ``PPOAlgorithm.train_batch`` on the
    batches ``update`` would build from one round of episodes (selection, GAE and batching
    not timed; ``update()`` as a whole is timed once, apart), against a bare torch loop over
    copies of the same ``Actor``/``Critic``, same minibatch size, epochs, loss terms, Adam and
    gradient clip. ``torch.set_num_threads(1)`` for both.
 5. ``broadcast``: one weights version: exporting the actors, ``encode_weights`` +
    ``SerializeToString``, and, with ``serve()`` in this process and a ``LearnerClient``
-   weights stream open on loopback, the time from ``core._publish()`` of a bumped version
+   weights stream open on loopback, the time from ``core.publish()`` of a bumped version
    until the client's iterator yields it.
 6. ``ingest``: ``--episodes`` episodes pushed through ``LearnerClient.push_future`` in
    ``--streams`` concurrent streams into ``serve()`` in this process, with an
@@ -54,7 +54,6 @@ import os
 import platform
 import shutil
 import statistics
-import sys
 import tempfile
 import threading
 import time
@@ -65,19 +64,15 @@ from typing import Any
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from anywhere
-
-import envs  # noqa: E402
-from learner.algo.factory import make_algorithm  # noqa: E402
-from learner.algo.selector import select  # noqa: E402
-from learner.contract.config import PPOConfig, TrainConfig, merge  # noqa: E402
-from learner.contract.episode import Episode  # noqa: E402
-from learner.contract.inference import NumpyActor  # noqa: E402
-from learner.contract.problem import Problem, build_problem  # noqa: E402
-from learner.contract.runner import SceneRunner  # noqa: E402
-from learner.contract.wire import decode_weights, encode_episode, encode_weights  # noqa: E402
-from learner.service.core import LearnerCore  # noqa: E402
-from learner.service.rundir import RunDir  # noqa: E402
+import envs
+from learner.algo.factory import make_algorithm
+from learner.contract.config import PPOConfig, TrainConfig, merge
+from learner.contract.inference import NumpyActor
+from learner.contract.problem import Problem, build_problem
+from learner.contract.runner import SceneRunner, collect
+from learner.contract.wire import decode_weights, encode_episode, encode_weights
+from learner.service.core import LearnerCore
+from learner.service.rundir import RunDir
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "throughput.json"
@@ -106,13 +101,7 @@ def record_episodes(problem: Problem, weights, steps: int, scenes: int, seed: in
     ]
     for runner in runners:
         runner.set_weights(weights, 0)
-    episodes: list[Episode] = []
-    total = i = 0
-    while total < steps or i < scenes:
-        episodes.append(runners[i % scenes].run_episode())
-        total += episodes[-1].num_steps
-        i += 1
-    return episodes
+    return collect(runners, steps)
 
 
 def load() -> list[float]:
@@ -241,7 +230,7 @@ def run_job(
     """Start the job, wait until every scene has delivered (and the learner reached
     ``warm_version``), poll ``status()`` for ``seconds``, shut down. Returns the polls,
     the startup time, the metrics rows and the workers' final stats."""
-    from learner.app.distributed import Job
+    from learner.app.job import Job
 
     _wait_names_free()
     out = Path(tempfile.mkdtemp(prefix="mpo-throughput-"))
@@ -441,12 +430,7 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
     algo = make_algorithm(cfg, problem.specs, problem.mapping)
     episodes = record_episodes(problem, algo.actor_weights(), round_steps, 2, seed)
     # the batches update() would train on (its preparation, not timed here)
-    chosen, _ = select(episodes, algo.kinds, algo.selector_cfg)
-    batches = {}
-    for pid, items in chosen.items():
-        if items:
-            batches[pid] = algo._batch(pid, items)
-            algo._filter_unlikely(pid, batches[pid])
+    batches, _ = algo.batches(episodes)
     bare = {}
     for pid in batches:
         actor, critic = copy.deepcopy(algo.actors[pid]), copy.deepcopy(algo.critics[pid])
@@ -464,7 +448,7 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
     for _ in range(repeats):  # alternate, so that a busy moment hits both alike
         start = time.perf_counter()
         for pid, batch in batches.items():
-            algo._train(pid, batch)
+            algo.train_batch(pid, batch)
         learner_s.append(time.perf_counter() - start)
         start = time.perf_counter()
         for pid, batch in batches.items():
@@ -475,7 +459,7 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
     full_s = time.perf_counter() - start
     learner_rate, bare_rate = samples / min(learner_s), samples / min(bare_s)
     return {
-        "timed": "PPOAlgorithm._train(pid, batch) for each policy, on update()'s batches",
+        "timed": "PPOAlgorithm.train_batch(pid, batch) for each policy, on update()'s batches",
         "round_env_steps": sum(ep.num_steps for ep in episodes),
         "episodes": len(episodes),
         "batch_transitions": {pid: int(b["obs"].shape[0]) for pid, b in batches.items()},
@@ -522,7 +506,7 @@ def measure_broadcast(repeats: int, seed: int) -> dict[str, Any]:
         for _ in range(repeats):
             algo.version += 1
             t0 = time.perf_counter()
-            core._publish()
+            core.publish()
             t1 = time.perf_counter()
             msg = next(stream)
             t2 = time.perf_counter()
@@ -707,7 +691,7 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
     if "error" in up:
         row("learner update", None, "", "", up["error"])
     elif up:
-        row("learner _train", up["learner_samples_per_s"], "samples/s")
+        row("learner train_batch", up["learner_samples_per_s"], "samples/s")
         row(
             "bare torch loop",
             up["bare_samples_per_s"],

@@ -4,6 +4,7 @@ that Ray restarts after a crash picks up at once, reconnects and carries on."""
 
 from __future__ import annotations
 
+import os
 import threading
 from typing import Any
 
@@ -37,7 +38,7 @@ class SceneWorkerActor:
             "done": not self._thread.is_alive(),
             "error": self.error,
             "node_id": ray.get_runtime_context().get_node_id(),
-            "pid": __import__("os").getpid(),
+            "pid": os.getpid(),
             # episodes started so far, numbered across restarts (a scaled-away worker's
             # count of abandoned episodes is this minus what the learner received)
             "episode_index": self.client.runner.episode_index,

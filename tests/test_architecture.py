@@ -34,9 +34,18 @@ def test_the_tree_keeps_every_contract():
     assert "6 kept, 0 broken" in result.stdout
 
 
+ALGO = "the algorithm imports neither ray, grpc nor the service"
 PLANTED = [
-    ("learner/algo/gae.py", "import ray", "the algorithm imports neither ray, grpc nor the service"),
-    ("learner/algo/ppo_loss.py", "import grpc", "the algorithm imports neither ray, grpc nor the service"),
+    (
+        "learner/algo/gae.py",
+        "import ray",
+        "the algorithm imports neither ray, grpc nor the service",
+    ),
+    (
+        "learner/algo/ppo_loss.py",
+        "import grpc",
+        "the algorithm imports neither ray, grpc nor the service",
+    ),
     ("learner/eval/matchup.py", "import learner.eval.evaluate", "no import cycles"),
     ("learner/contract/episode.py", "import learner.service.core", "learner in layers"),
     ("envs/usv/rewards.py", "import learner.contract.columns", "envs import nothing of ours"),

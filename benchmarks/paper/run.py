@@ -15,6 +15,9 @@ stopped experiment continues where it stopped:
     figures  ``mpo plot curves`` over the seeds, a trajectory plot and a GIF of an episode
 
 Results (JSON, markdown tables, PNG) go to benchmarks/paper/results/<exp>/.
+
+Run it from the repo root with the project installed (``pip install -e .``): the run
+paths in the printed commands and the JSON are relative to the working directory.
 """
 
 from __future__ import annotations
@@ -146,13 +149,13 @@ def stage_train(runs: list[Run], jobs: int) -> None:
 
 
 def stage_eval(exp: dict[str, Any], runs: list[Run], out: Path, episodes: int) -> None:
-    from benchmarks.paper.report import evaluate_runs
+    from report import evaluate_runs  # beside this script, on its path as Python runs it
 
     evaluate_runs(exp, runs, out, episodes, mpo)
 
 
 def stage_figures(exp: dict[str, Any], runs: list[Run], out: Path) -> None:
-    from benchmarks.paper.report import draw_figures
+    from report import draw_figures  # beside this script, on its path as Python runs it
 
     draw_figures(exp, runs, out, mpo)
 
@@ -206,5 +209,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
     sys.exit(main())

@@ -19,6 +19,7 @@ from learner.algo.gae import gae
 from learner.algo.networks import Actor, Critic
 from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
 from learner.algo.selector import Selected, select
+from learner.contract import columns as C
 from learner.contract.config import PPOConfig, SelectorConfig
 from learner.contract.episode import Episode, critic_obs, local_obs
 from learner.contract.inference import ActorWeights
@@ -62,25 +63,33 @@ class PPOAlgorithm:
 
     # -- learning -------------------------------------------------------------
     def update(self, episodes: list[Episode], progress: float = 0.0) -> dict[str, float]:
-        chosen, counts = select(episodes, self.kinds, self.selector_cfg)
+        batches, stats = self.batches(episodes)
         lr = self.cfg.lr * (1.0 - progress if self.cfg.lr_schedule == "linear" else 1.0)
-        stats: dict[str, float] = {}
-        for pid, items in chosen.items():
-            if not items:
-                continue
-            batch = self._batch(pid, items)
-            dropped = self._filter_unlikely(pid, batch)
-            counts[pid].dropped_steps = dropped
+        for pid, batch in batches.items():
             for group in self.optims[pid].param_groups:
                 group["lr"] = max(lr, 0.0)
-            for key, value in self._train(pid, batch).items():
+            for key, value in self.train_batch(pid, batch).items():
                 stats[f"{pid}/losses/{key}"] = value
             stats[f"{pid}/charts/learning_rate"] = lr
+        self.version += 1
+        return stats
+
+    def batches(
+        self, episodes: list[Episode]
+    ) -> tuple[dict[str, dict[str, torch.Tensor]], dict[str, float]]:
+        """The round's training batch of each policy (the selector's choice, with advantages
+        and returns, unlikely borrowed steps dropped) and the selector's counts."""
+        chosen, counts = select(episodes, self.kinds, self.selector_cfg)
+        batches = {}
+        for pid, items in chosen.items():
+            if items:
+                batches[pid] = self.batch(pid, items)
+                counts[pid].dropped_steps = self.drop_unlikely(pid, batches[pid])
+        stats: dict[str, float] = {}
         for pid, n in counts.items():
             for key, value in n.as_dict().items():
                 stats[f"{pid}/selector/{key}"] = float(value)
-        self.version += 1
-        return stats
+        return batches, stats
 
     def _critic_input(self, episode: Episode, agent: str) -> np.ndarray:
         if self.cfg.critic == "central":
@@ -88,7 +97,7 @@ class PPOAlgorithm:
         return local_obs(episode, agent)
 
     @torch.no_grad()
-    def _batch(self, pid: str, items: list[Selected]) -> dict[str, torch.Tensor]:
+    def batch(self, pid: str, items: list[Selected]) -> dict[str, torch.Tensor]:
         """Concatenate the chosen trajectories with their advantages and returns."""
         critic = self.critics[pid]
         obs, cobs, acts, logp, adv, ret, val, borrowed = [], [], [], [], [], [], [], []
@@ -114,33 +123,34 @@ class PPOAlgorithm:
             borrowed.append(np.full(len(traj), item.borrowed))
         dev = self.device
         return {
-            "obs": torch.as_tensor(np.concatenate(obs), device=dev),
-            "critic_obs": torch.as_tensor(np.concatenate(cobs), device=dev),
-            "actions": torch.as_tensor(np.concatenate(acts), device=dev),
-            "logp": torch.as_tensor(np.concatenate(logp), device=dev),
-            "advantages": torch.as_tensor(np.concatenate(adv), device=dev),
-            "returns": torch.as_tensor(np.concatenate(ret), device=dev),
-            "values": torch.as_tensor(np.concatenate(val), device=dev),
-            "borrowed": torch.as_tensor(np.concatenate(borrowed), device=dev),
+            C.OBS: torch.as_tensor(np.concatenate(obs), device=dev),
+            C.CRITIC_OBS: torch.as_tensor(np.concatenate(cobs), device=dev),
+            C.ACTIONS: torch.as_tensor(np.concatenate(acts), device=dev),
+            C.LOGP: torch.as_tensor(np.concatenate(logp), device=dev),
+            C.ADVANTAGES: torch.as_tensor(np.concatenate(adv), device=dev),
+            C.RETURNS: torch.as_tensor(np.concatenate(ret), device=dev),
+            C.VALUES: torch.as_tensor(np.concatenate(val), device=dev),
+            C.BORROWED: torch.as_tensor(np.concatenate(borrowed), device=dev),
         }
 
     @torch.no_grad()
-    def _filter_unlikely(self, pid: str, batch: dict[str, torch.Tensor]) -> int:
+    def drop_unlikely(self, pid: str, batch: dict[str, torch.Tensor]) -> int:
         """Ratio mode: drop borrowed steps whose action the learning policy gives
         a probability below ``min_prob`` (their ratio would explode). Returns the count."""
-        if self.cfg.ratio_mode != "ratio" or not bool(batch["borrowed"].any()):
+        if self.cfg.ratio_mode != "ratio" or not bool(batch[C.BORROWED].any()):
             return 0
-        logp, _ = self.actors[pid].log_prob(batch["obs"], batch["actions"])
-        unlikely = batch["borrowed"] & (logp.sum(-1) < np.log(self.selector_cfg.min_prob))
+        logp, _ = self.actors[pid].log_prob(batch[C.OBS], batch[C.ACTIONS])
+        unlikely = batch[C.BORROWED] & (logp.sum(-1) < np.log(self.selector_cfg.min_prob))
         keep = ~unlikely
         for key in batch:
             batch[key] = batch[key][keep]
         return int(unlikely.sum())
 
-    def _train(self, pid: str, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+    def train_batch(self, pid: str, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """The PPO epochs over one policy's batch; the mean losses and statistics."""
         cfg = self.cfg
         actor, critic, optim = self.actors[pid], self.critics[pid], self.optims[pid]
-        n = int(batch["obs"].shape[0])
+        n = int(batch[C.OBS].shape[0])
         mb = min(cfg.minibatch_size, n)
         sums: dict[str, float] = {}
         steps = 0
@@ -148,14 +158,14 @@ class PPOAlgorithm:
             order = torch.as_tensor(self.rng.permutation(n), device=self.device)
             for start in range(0, n - mb + 1, mb):
                 idx = order[start : start + mb]
-                adv = batch["advantages"][idx]
+                adv = batch[C.ADVANTAGES][idx]
                 if cfg.norm_adv and mb > 1:
                     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                logp, entropy = actor.log_prob(batch["obs"][idx], batch["actions"][idx])
+                logp, entropy = actor.log_prob(batch[C.OBS][idx], batch[C.ACTIONS][idx])
                 pg_loss, pg_stats = surrogate_loss(
-                    logp, batch["logp"][idx], adv, cfg.eps(), cfg.ratio_mode
+                    logp, batch[C.LOGP][idx], adv, cfg.eps(), cfg.ratio_mode
                 )
-                v_loss = value_loss(critic(batch["critic_obs"][idx]), batch["returns"][idx])
+                v_loss = value_loss(critic(batch[C.CRITIC_OBS][idx]), batch[C.RETURNS][idx])
                 ent = entropy.mean()
                 loss = pg_loss + cfg.vf_coef * v_loss - cfg.ent_coef * ent
                 optim.zero_grad(set_to_none=True)
@@ -174,7 +184,7 @@ class PPOAlgorithm:
                 steps += 1
         out = {key: value / max(steps, 1) for key, value in sums.items()}
         out["explained_variance"] = explained_variance(
-            batch["values"].cpu().numpy(), batch["returns"].cpu().numpy()
+            batch[C.VALUES].cpu().numpy(), batch[C.RETURNS].cpu().numpy()
         )
         out["samples"] = float(n)
         return out

@@ -8,279 +8,21 @@ the progress bar, and writes the summary at the end.
 
 from __future__ import annotations
 
-import secrets
 import time
 from pathlib import Path
 from typing import Any
 
 import ray
 
-from learner.app.summary import progress_text
+from learner.algo.factory import make_algorithm
+from learner.app.job import Job
+from learner.app.summary import scripted_eval, write_summary
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem
-from learner.eval.evaluate import evaluate
-from learner.eval.plots import plot_learning_curve
-from learner.service.actor import LearnerActor
-from learner.service.autoscale import Autoscaler
 from learner.service.ray_init import init_ray
-from learner.service.rundir import RunDir, atomic_write_bytes
-from scene_workers.actor import SceneWorkerActor
+from learner.service.rundir import RunDir
 
-TOKEN_FILE = "token"
-ADDRESS_FILE = "learner_address"  # host:port of the running learner, for mpo status / scale
 UNTRAINED = "eval_untrained.json"  # the start-of-run evaluation, kept for --resume
-
-
-def run_token(run_dir: Path) -> str:
-    """The run's gRPC token: made once, kept in the run directory with mode 0600."""
-    run_dir.mkdir(parents=True, exist_ok=True)
-    path = run_dir / TOKEN_FILE
-    if path.exists():
-        return path.read_text().strip()
-    token = secrets.token_urlsafe(32)
-    atomic_write_bytes(path, token.encode(), mode=0o600)
-    return token
-
-
-def _wait_dead(handle, timeout: float = 10.0) -> None:
-    """Return once the killed actor ``handle`` answers no more calls."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            ray.get(handle.where.remote(), timeout=1.0)
-        except ray.exceptions.RayActorError:
-            return
-        except ray.exceptions.GetTimeoutError:
-            pass
-        time.sleep(0.05)
-
-
-class Job:
-    """The actors of one run, and their handles."""
-
-    def __init__(self, cfg: TrainConfig, out: Path, resume: bool, device: str = "cpu"):
-        self.cfg = cfg
-        self.out = out
-        self.token = run_token(out)
-        rt = cfg.runtime
-        if rt.learner_gpus > 0 and device == "cpu":
-            device = "cuda"
-        options: dict[str, Any] = {
-            "name": "learner",
-            "num_cpus": 0,
-            "num_gpus": rt.learner_gpus,
-            "max_concurrency": 8,
-        }
-        if "learner" in (ray.cluster_resources() or {}):
-            options["resources"] = {"learner": 0.001}
-        self.learner = (
-            ray.remote(LearnerActor)
-            .options(**options)
-            .remote(cfg.to_dict(), str(out.resolve()), self.token, resume, device)
-        )
-        self.address = ray.get(self.learner.address.remote())
-        atomic_write_bytes(out / ADDRESS_FILE, self.address.encode())
-        self.workers: dict[int, Any] = {}
-        self.removed: dict[str, dict[str, Any] | None] = {}  # stats of workers scaled away
-        self.failed: dict[str, dict[str, Any]] = {}  # workers Ray gave up on: error, restarts
-        self._pings: dict[int, Any] = {}  # scene id -> a pending stats() call, to see it die
-        self._placing: dict[str, Any] = {}  # worker id -> its where() reply, until it comes
-        self.autoscaler = None
-        if rt.autoscale_max:
-            self.autoscaler = Autoscaler(
-                rt.autoscale_min, rt.autoscale_max, rt.scene_cpus, rt.autoscale_interval
-            )
-        self.scale(cfg.scenes)
-
-    def start_worker(self, scene_id: int):
-        rt = self.cfg.runtime
-        options: dict[str, Any] = {
-            "name": f"scene-{scene_id}",
-            "num_cpus": rt.scene_cpus,
-            "max_restarts": rt.worker_max_restarts,
-            "max_task_retries": 0,
-            "scheduling_strategy": "SPREAD",
-            "max_concurrency": 2,
-        }
-        if "scenes" in (ray.cluster_resources() or {}):
-            options["resources"] = {"scenes": 0.001}
-        tls_ca = (rt.tls_ca or rt.tls_cert) if rt.tls_cert else ""
-        return (
-            ray.remote(SceneWorkerActor)
-            .options(**options)
-            .remote(scene_id, self.address, self.token, self.cfg.to_dict(), tls_ca)
-        )
-
-    def scale(self, scenes: int) -> None:
-        """Start or stop scene workers until ``scenes`` run (highest ids stop first)."""
-        for scene_id in range(scenes):
-            if scene_id not in self.workers:
-                self.workers[scene_id] = self.start_worker(scene_id)
-                self._placing[f"scene-{scene_id}"] = self.workers[scene_id].where.remote()
-        for scene_id in sorted(self.workers, reverse=True):
-            if scene_id >= scenes:
-                self.removed[f"scene-{scene_id}"] = self.stop_worker(scene_id)
-        ray.get(self.learner.set_target_scenes.remote(scenes))
-
-    def stop_worker(self, scene_id: int, timeout: float | None = None) -> dict[str, Any] | None:
-        """Ask the worker to finish its episode and push it (``runtime.stop_timeout``
-        seconds), then end it; the learner records which it did: finished or abandoned."""
-        timeout = self.cfg.runtime.stop_timeout if timeout is None else timeout
-        handle = self.workers.pop(scene_id)
-        self._placing.pop(f"scene-{scene_id}", None)
-        try:
-            stats = ray.get(handle.stop.remote(timeout), timeout=timeout + 15)
-        except (ray.exceptions.RayError, TimeoutError):
-            stats = None
-        ray.kill(handle, no_restart=True)
-        _wait_dead(handle)  # nothing of it may still arrive once the learner counts
-        ray.get(self.learner.remove_worker.remote(f"scene-{scene_id}", stats))
-        return stats
-
-    def record_placement(self, timeout: float = 0.0) -> bool:
-        """Send the learner the node of each worker that has told it; True when all have."""
-        if self._placing:
-            refs = list(self._placing.values())
-            ready, _ = ray.wait(refs, num_returns=len(refs), timeout=timeout)
-            told = []
-            for name, ref in list(self._placing.items()):
-                if ref in ready:
-                    del self._placing[name]
-                    try:
-                        told.append(self.learner.place.remote(name, ray.get(ref)))
-                    except ray.exceptions.RayError:
-                        pass  # it died before it could answer; a restart answers nothing
-            ray.get(told)
-        return not self._placing
-
-    def autoscale(self) -> None:
-        """``--autoscale``: follow the CPUs the cluster has free (``learner.service.autoscale``)."""
-        now, placed = time.monotonic(), self.record_placement()
-        if not self.autoscaler.due(now, placed):
-            return
-        free = ray.available_resources().get("CPU", 0.0)
-        total = ray.cluster_resources().get("CPU", 0.0)
-        want = self.autoscaler.decide(now, len(self.workers), free, total)
-        if want != len(self.workers):
-            self.scale(want)
-
-    def check_workers(self) -> None:
-        """Notice the scene workers Ray gave up on, tell the learner their names and why,
-        and go on with the others. Ray restarts a worker whose process died up to
-        ``runtime.worker_max_restarts`` times; one whose constructor raised (a broken env
-        config) is not restarted. Each worker has one pending ``stats()`` call: it fails
-        when the process dies, and then the actor's state says whether Ray will restart it."""
-        for scene_id, handle in self.workers.items():
-            name = f"scene-{scene_id}"
-            ref = self._pings.pop(scene_id, None)
-            if name in self.failed:
-                continue
-            if ref is not None and not ray.wait([ref], timeout=0)[0]:
-                self._pings[scene_id] = ref  # still starting, or busy
-                continue
-            try:
-                if ref is not None:
-                    ray.get(ref)
-            except ray.exceptions.ActorDiedError as err:
-                dead, restarts = _given_up(handle, err)
-                if dead:
-                    self.failed[name] = {"error": _death_reason(err), "restarts": restarts}
-                    ray.get(self.learner.worker_failed.remote(name, **self.failed[name]))
-                    continue
-            except ray.exceptions.RayActorError:
-                pass  # unavailable for a moment: ask again
-            self._pings[scene_id] = handle.stats.remote()
-        if self.workers and len(self.failed) == len(self.workers):
-            raise RuntimeError(f"every scene worker failed: {self.failed}")
-
-    def status(self) -> dict[str, Any]:
-        try:
-            return ray.get(self.learner.status.remote())
-        except ray.exceptions.ActorDiedError as err:
-            raise RuntimeError(
-                f"the learner died; continue the run with: mpo train --resume {self.out}\n{err}"
-            ) from None
-
-    def wait(self, progress: bool = True) -> dict[str, Any]:
-        from tqdm import tqdm
-
-        bar = tqdm(total=self.cfg.steps, unit="step", disable=not progress, dynamic_ncols=True)
-        try:
-            while True:
-                s = self.status()
-                bar.update(min(s["trained_env_steps"], self.cfg.steps) - bar.n)
-                row = {"updates": s["version"], "charts/SPS": s["steps_per_second"]}
-                for pid, value in s["policy_return"].items():
-                    row[f"{pid}/charts/episodic_return"] = value
-                    row[f"{pid}/charts/success_rate"] = s["policy_success"].get(pid, 0.0)
-                bar.set_postfix_str(
-                    progress_text(row) + f" | lag {s['mean_policy_lag']:.2f}", refresh=False
-                )
-                if s["done"]:
-                    return s
-                self.check_workers()
-                if s["target_scenes"] != len(self.workers):
-                    self.scale(s["target_scenes"])
-                if self.autoscaler is not None:
-                    self.autoscale()
-                else:
-                    self.record_placement()
-                time.sleep(self.cfg.runtime.status_interval)
-        finally:
-            bar.close()
-
-    def shutdown(self) -> dict[str, Any]:
-        """Let every worker push what it holds, then stop the learner."""
-        self.record_placement(timeout=10.0)
-        refs = {
-            scene_id: h.stop.remote()
-            for scene_id, h in self.workers.items()
-            if f"scene-{scene_id}" not in self.failed
-        }
-        worker_stats = {}
-        for scene_id, ref in sorted(refs.items()):
-            try:
-                worker_stats[f"scene-{scene_id}"] = ray.get(ref, timeout=60)
-            except (ray.exceptions.RayError, TimeoutError) as err:
-                worker_stats[f"scene-{scene_id}"] = {"error": str(err)}
-        status = ray.get(self.learner.shutdown.remote())
-        version, weights = ray.get(self.learner.actor_weights.remote())
-        for handle in self.workers.values():
-            ray.kill(handle, no_restart=True)
-        ray.kill(self.learner, no_restart=True)
-        self.workers = {}
-        return {
-            "status": status,
-            "workers": worker_stats,
-            "removed": self.removed,
-            "version": version,
-            "weights": weights,
-        }
-
-
-def _given_up(handle, err: ray.exceptions.ActorDiedError) -> tuple[bool, int]:
-    """``(dead for good, restarts so far)`` of an actor whose call just failed, from the
-    actor's state (the state API; without it, only a failed constructor counts as dead)."""
-    from ray.util.state import get_actor
-
-    try:
-        state = get_actor(handle._actor_id.hex(), address=ray.get_runtime_context().gcs_address)
-    except Exception:  # no dashboard, or it did not answer
-        state = None
-    if state is None:
-        return err.actor_init_failed, 0
-    return state.state == "DEAD", int(state.num_restarts or 0)
-
-
-def _death_reason(err: ray.exceptions.ActorDiedError) -> str:
-    """One line: the exception its constructor raised, or how its process ended."""
-    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
-    if err.actor_init_failed:
-        return lines[-1] if lines else "its constructor raised"
-    text = " ".join(lines)
-    if "Worker exit detail:" in text:
-        text = text.split("Worker exit detail:", 1)[1].split(" Some common causes", 1)[0]
-    return text.strip()[:300]
 
 
 def launch(
@@ -294,22 +36,13 @@ def launch(
     """Run ``cfg`` to its budget on Ray; returns the summary (also summary.json)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    problem = build_problem(cfg)
+    run = RunDir(out, tensorboard=False)
+    if not resume:
+        fresh = make_algorithm(cfg, problem.specs, problem.mapping)
+        run.write_json(UNTRAINED, scripted_eval(cfg, problem, fresh.actor_weights()))
     started = init_ray(address)
     try:
-        problem = build_problem(cfg)
-        if not resume and cfg.eval_episodes:
-            from learner.algo.factory import make_algorithm
-
-            fresh = make_algorithm(cfg, problem.specs, problem.mapping)
-            untrained = evaluate(
-                cfg.env,
-                cfg.env_config,
-                problem.mapping,
-                fresh.actor_weights(),
-                cfg.eval_episodes,
-                cfg.seed,
-            )
-            RunDir(out, tensorboard=False).write_json(UNTRAINED, untrained)
         t0 = time.monotonic()
         job = Job(cfg, out, resume, device)
         job.wait(progress)
@@ -318,26 +51,14 @@ def launch(
     finally:
         if started:
             ray.shutdown()
-    run = RunDir(out, tensorboard=False)
-    untrained = run.read_json(UNTRAINED)
-    trained = scripted = {}
-    if cfg.eval_episodes:
-        trained = evaluate(
-            cfg.env, cfg.env_config, problem.mapping, end["weights"], cfg.eval_episodes, cfg.seed
-        )
-        scripted = evaluate(
-            cfg.env, cfg.env_config, problem.mapping, None, cfg.eval_episodes, cfg.seed
-        )
     s = end["status"]
-    summary = {
+    counters = {
         "env_steps": s["trained_env_steps"],
         "updates": end["version"],
         "episodes": s["episodes_trained"],
         "wall_seconds": wall,
-        "eval_episodes": cfg.eval_episodes,
-        "untrained": untrained,
-        "trained": trained,
-        "scripted": scripted,
+    }
+    extra = {
         "counts": {k: s[k] for k in s if k.startswith("episodes_")},
         "rejected_by_reason": s["rejected_by_reason"],
         "workers": end["workers"],
@@ -345,9 +66,5 @@ def launch(
         "removed": s["removed"],  # per worker scaled away: its last episode finished or abandoned
         "placement": s["placement"],  # the node, host and pid of the learner and each worker
     }
-    run.write_json("summary.json", summary)
-    plot_learning_curve(run.metrics(), out / "learning_curve.png")
-    return summary
-
-
-__all__ = ["launch", "Job", "run_token"]
+    untrained = run.read_json(UNTRAINED)
+    return write_summary(cfg, problem, run, end["weights"], counters, untrained, extra)

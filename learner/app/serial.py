@@ -15,12 +15,11 @@ import torch
 
 import envs
 from learner.algo.factory import make_algorithm
-from learner.app.summary import progress_text
+from learner.app.summary import progress_bar, progress_text, scripted_eval, write_summary
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem, opponent_pool
-from learner.contract.runner import SceneRunner
+from learner.contract.runner import SceneRunner, collect
 from learner.contract.stats import round_stats
-from learner.eval.evaluate import evaluate
 from learner.service.rundir import RunDir
 
 
@@ -92,12 +91,7 @@ class SerialTrainer:
         weights = self.algo.actor_weights()
         for runner in self.runners:
             runner.set_weights(weights, self.algo.version)
-        episodes, steps, i = [], 0, 0
-        while steps < self.cfg.steps_per_round or i < len(self.runners):
-            episodes.append(self.runners[i % len(self.runners)].run_episode())
-            steps += episodes[-1].num_steps
-            i += 1
-        return episodes
+        return collect(self.runners, self.cfg.steps_per_round)
 
     def train_round(self) -> dict[str, Any]:
         start = time.perf_counter()
@@ -125,24 +119,12 @@ class SerialTrainer:
         self.run.log(row)
         return row
 
-    def evaluate(self, weights=None) -> dict[str, Any]:
-        if self.cfg.eval_episodes == 0:
-            return {}
-        return evaluate(
-            self.cfg.env,
-            self.cfg.env_config,
-            self.problem.mapping,
-            weights,
-            self.cfg.eval_episodes,
-            self.cfg.seed,
-        )
-
     def train(self) -> dict[str, Any]:
         """Run to the budget, checkpoint, evaluate; returns the summary."""
         torch.set_num_threads(1)
         if self.untrained is None:
-            self.untrained = self.evaluate(self.algo.actor_weights())
-        bar = _bar(self.cfg.steps, self.env_steps, self.progress)
+            self.untrained = scripted_eval(self.cfg, self.problem, self.algo.actor_weights())
+        bar = progress_bar(self.cfg.steps, self.env_steps, self.progress)
         try:
             while self.env_steps < self.cfg.steps:
                 row = self.train_round()
@@ -158,36 +140,11 @@ class SerialTrainer:
         return summary
 
     def summarise(self) -> dict[str, Any]:
-        trained = self.evaluate(self.algo.actor_weights())
-        scripted = self.evaluate(None)
-        summary = {
+        counters = {
             "env_steps": self.env_steps,
             "updates": self.algo.version,
             "episodes": self.episodes,
             "wall_seconds": self.wall,
-            "eval_episodes": self.cfg.eval_episodes,
-            "untrained": self.untrained,
-            "trained": trained,
-            "scripted": scripted,
         }
-        self.run.write_json("summary.json", summary)
-        try:
-            from learner.eval.plots import plot_learning_curve
-
-            plot_learning_curve(self.run.metrics(), self.run.path / "learning_curve.png")
-        except ImportError:
-            pass
-        return summary
-
-
-def _bar(total: int, initial: int, enabled: bool):
-    from tqdm import tqdm
-
-    return tqdm(
-        total=total,
-        initial=initial,
-        unit="step",
-        disable=not enabled,
-        dynamic_ncols=True,
-        smoothing=0.1,
-    )
+        weights = self.algo.actor_weights()
+        return write_summary(self.cfg, self.problem, self.run, weights, counters, self.untrained)

@@ -1,9 +1,65 @@
-"""What both drivers print and write about a run: the progress bar's text and the
-end-of-run table."""
+"""What both drivers print and write about a run: the evaluations against the scripted
+players, ``summary.json`` with the learning-curve PNG, the progress bar and the end-of-run
+table."""
 
 from __future__ import annotations
 
 from typing import Any
+
+from learner.contract.config import TrainConfig
+from learner.contract.inference import ActorWeights
+from learner.contract.problem import Problem
+from learner.eval.evaluate import evaluate
+from learner.eval.plots import plot_learning_curve
+from learner.service.rundir import RunDir
+
+
+def scripted_eval(
+    cfg: TrainConfig, problem: Problem, weights: dict[str, ActorWeights] | None
+) -> dict[str, Any]:
+    """Each agent learned (``weights``; ``None``: scripted) against the scripted others,
+    ``cfg.eval_episodes`` seeded episodes (``{}`` when that is 0)."""
+    if cfg.eval_episodes == 0:
+        return {}
+    return evaluate(cfg.env, cfg.env_config, problem.mapping, weights, cfg.eval_episodes, cfg.seed)
+
+
+def write_summary(
+    cfg: TrainConfig,
+    problem: Problem,
+    run: RunDir,
+    weights: dict[str, ActorWeights],
+    counters: dict[str, Any],
+    untrained: dict[str, Any] | None,
+    extra: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The end of a run: evaluate the trained and the scripted players, write
+    ``summary.json`` (``counters``, the evaluations, then ``extra``) and the learning curve."""
+    summary = {
+        **counters,
+        "eval_episodes": cfg.eval_episodes,
+        "untrained": untrained,
+        "trained": scripted_eval(cfg, problem, weights),
+        "scripted": scripted_eval(cfg, problem, None),
+        **(extra or {}),
+    }
+    run.write_json("summary.json", summary)
+    plot_learning_curve(run.metrics(), run.path / "learning_curve.png")
+    return summary
+
+
+def progress_bar(total: int, initial: int = 0, enabled: bool = True):
+    """The tqdm bar both drivers show, in env steps."""
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="step",
+        disable=not enabled,
+        dynamic_ncols=True,
+        smoothing=0.1,
+    )
 
 
 def progress_text(row: dict[str, Any]) -> str:

@@ -49,7 +49,8 @@ class PolicySpec:
         return 1 if self.discrete else self.act_dim
 
 
-def _agent_team(env, agent: str) -> str:
+def agent_team(env, agent: str) -> str:
+    """The agent's team: ``env.agent_team`` if the env has it, else ``""`` (no teams)."""
     fn = getattr(env, "agent_team", None)
     return fn(agent) if fn is not None else ""
 
@@ -76,7 +77,7 @@ class PolicyMapping:
         self.population = population
         self.agents: list[str] = list(env.possible_agents)
         self.kinds = {a: agent_kind(env, a) for a in self.agents}
-        teams = {a: _agent_team(env, a) for a in self.agents}
+        teams = {a: agent_team(env, a) for a in self.agents}
         if mode == "kind":
             self._base = dict(self.kinds)
         elif mode == "team_kind":

@@ -10,7 +10,7 @@ from typing import Any
 
 import envs
 from learner.contract.config import TrainConfig
-from learner.contract.mapping import PolicyMapping, PolicySpec
+from learner.contract.mapping import PolicyMapping, PolicySpec, agent_team
 
 
 @dataclass
@@ -27,7 +27,7 @@ def build_problem(cfg: TrainConfig) -> Problem:
     try:
         mode = cfg.policy_mapping
         if mode == "auto":
-            has_team = any(getattr(env, "agent_team", lambda a: "")(a) for a in env.possible_agents)
+            has_team = any(agent_team(env, a) for a in env.possible_agents)
             mode = "team_kind" if has_team else "kind"
         mapping = PolicyMapping(env, mode, cfg.population)
         return Problem(mapping, mapping.specs(env), list(env.possible_agents))

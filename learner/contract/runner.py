@@ -163,3 +163,15 @@ class SceneRunner:
                 last_obs=np.asarray(last_obs[agent] if agent in last_obs else o[-1], np.float32),
             )
         return Episode(self.scene_id, self.worker_id, trajectories, outcome)
+
+
+def collect(runners: list[SceneRunner], min_steps: int) -> list[Episode]:
+    """Complete episodes from ``runners`` in turn until they hold at least ``min_steps`` env
+    steps and every runner has played one: a round of the serial trainer."""
+    episodes: list[Episode] = []
+    steps = i = 0
+    while steps < min_steps or i < len(runners):
+        episodes.append(runners[i % len(runners)].run_episode())
+        steps += episodes[-1].num_steps
+        i += 1
+    return episodes

@@ -57,9 +57,6 @@ class LearnerActor:
     def pid(self) -> int:
         return os.getpid()
 
-    def node_id(self) -> str:
-        return ray.get_runtime_context().get_node_id()
-
     def status(self) -> dict[str, Any]:
         return self.core.status()
 
@@ -69,9 +66,6 @@ class LearnerActor:
     def set_target_scenes(self, scenes: int) -> None:
         self.core.target_scenes = scenes
 
-    def forget(self, worker_id: str) -> None:
-        self.core.forget(worker_id)
-
     def worker_failed(self, worker_id: str, error: str, restarts: int) -> None:
         self.core.worker_failed(worker_id, error, restarts)
 
@@ -80,9 +74,6 @@ class LearnerActor:
 
     def remove_worker(self, worker_id: str, stats: dict[str, Any] | None) -> dict[str, Any]:
         return self.core.remove_worker(worker_id, stats)
-
-    def checkpoint(self) -> str:
-        return str(self.core.checkpoint())
 
     def shutdown(self) -> dict[str, Any]:
         """Stop training, write a last checkpoint, close the server."""

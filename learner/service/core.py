@@ -18,55 +18,16 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter, deque
-from typing import Any, Protocol
+from typing import Any
 
 from learner.algo.factory import Algorithm
 from learner.contract.config import TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
 from learner.contract.wire import encode_weights
+from learner.service.records import MetricsSink, NoMetrics, WorkerRecord
 from learner.service.rundir import RunDir
 from learner.service.validate import Rejected, validate_episode
-
-
-class MetricsSink(Protocol):
-    """Where the core reports numbers (the Ray actor sends them to ``ray.util.metrics``)."""
-
-    def episode(self, worker_id: str, steps: int) -> None: ...
-    def rejected(self, reason: str) -> None: ...
-    def update(self, row: dict[str, Any], status: dict[str, Any]) -> None: ...
-
-
-class NoMetrics:
-    def episode(self, worker_id: str, steps: int) -> None:
-        pass
-
-    def rejected(self, reason: str) -> None:
-        pass
-
-    def update(self, row: dict[str, Any], status: dict[str, Any]) -> None:
-        pass
-
-
-class _Worker:
-    __slots__ = (
-        "incarnation",
-        "episodes",
-        "next_index",
-        "restarts",
-        "last_seen",
-        "steps",
-        "removed",
-    )
-
-    def __init__(self) -> None:
-        self.incarnation = ""
-        self.episodes = 0
-        self.steps = 0
-        self.next_index = 0
-        self.restarts = 0
-        self.last_seen = time.monotonic()
-        self.removed = False  # scaled away (until a new one of that name connects)
 
 
 class LearnerCore:
@@ -97,7 +58,7 @@ class LearnerCore:
         self.trained_env_steps = 0
         self.rounds = 0
         self.wall = 0.0
-        self.workers: dict[str, _Worker] = {}
+        self.workers: dict[str, WorkerRecord] = {}
         self.lags: deque = deque(maxlen=512)
         self._rate: deque = deque(maxlen=64)  # (time, accepted env steps)
         self.last_row: dict[str, Any] = {}
@@ -110,7 +71,7 @@ class LearnerCore:
         self._wall_before = 0.0
         if state is not None:
             self._restore(state)
-        self._publish()
+        self.publish()
 
     # -- the door -------------------------------------------------------------
     def ingest(self, ep: Episode, incarnation: str = "", episode_index: int = -1) -> str:
@@ -171,8 +132,8 @@ class LearnerCore:
         self.rejected_by_reason[reason] += 1
         self.metrics.rejected(reason)
 
-    def _see_worker(self, worker_id: str, incarnation: str) -> _Worker:
-        worker = self.workers.setdefault(worker_id, _Worker())
+    def _see_worker(self, worker_id: str, incarnation: str) -> WorkerRecord:
+        worker = self.workers.setdefault(worker_id, WorkerRecord())
         if incarnation and incarnation != worker.incarnation:
             if worker.incarnation:  # a new process: the old one died mid-episode
                 worker.restarts += 1
@@ -181,12 +142,6 @@ class LearnerCore:
             worker.removed = False
         worker.last_seen = time.monotonic()
         return worker
-
-    def forget(self, worker_id: str) -> None:
-        """A worker removed on purpose: a later one of the same name is no restart."""
-        with self._lock:
-            if worker_id in self.workers:
-                self.workers[worker_id].incarnation = ""
 
     def worker_failed(self, worker_id: str, error: str, restarts: int) -> None:
         """The driver gave up on a worker: Ray restarted it ``restarts`` times and it died
@@ -303,11 +258,11 @@ class LearnerCore:
             self.last_row = row
         if not ingest_only:
             self.run.log(row)
-            self._publish()
+            self.publish()
             if self.rounds % self.cfg.checkpoint_every == 0 or self.done:
                 self.checkpoint()
         elif self.done:
-            self._publish()  # tell the workers the run is over
+            self.publish()  # tell the workers the run is over
         self.metrics.update(row, self.status())
         return row
 
@@ -321,7 +276,7 @@ class LearnerCore:
             self._changed.notify_all()
 
     # -- weights --------------------------------------------------------------
-    def _publish(self) -> None:
+    def publish(self) -> None:
         """Serialise the current actors once; every weights stream sends these bytes."""
         msg = encode_weights(self.algo.version, self.algo.actor_weights(), self.done)
         data = msg.SerializeToString()
@@ -380,7 +335,7 @@ class LearnerCore:
         index = state.get("episode_index", {})
         if isinstance(index, dict):
             for worker_id, next_index in index.items():
-                self.workers.setdefault(worker_id, _Worker()).next_index = next_index
+                self.workers.setdefault(worker_id, WorkerRecord()).next_index = next_index
         self.run.truncate_metrics(self.algo.version)
 
     # -- status ---------------------------------------------------------------
@@ -414,17 +369,7 @@ class LearnerCore:
                 "rejected_by_reason": dict(self.rejected_by_reason),
                 "steps_per_second": self._sps(),
                 "mean_policy_lag": sum(self.lags) / max(len(self.lags), 1),
-                "workers": {
-                    w: {
-                        "episodes": s.episodes,
-                        "steps": s.steps,
-                        "next_episode_index": s.next_index,
-                        "restarts": s.restarts,
-                        "last_seen_seconds_ago": now - s.last_seen,
-                        "removed": s.removed,
-                    }
-                    for w, s in self.workers.items()
-                },
+                "workers": {w: s.as_dict(now) for w, s in self.workers.items()},
                 "failed_workers": {w: dict(f) for w, f in self.failed_workers.items()},
                 "policy_return": {
                     k.split("/")[0]: v

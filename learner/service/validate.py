@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from learner.contract import columns as C
 from learner.contract.episode import Episode
 from learner.contract.mapping import PolicyMapping, PolicySpec
 from learner.contract.stats import SCRIPTED
@@ -77,19 +78,19 @@ def _check_columns(agent: str, traj, spec: PolicySpec, max_steps: int) -> None:
         raise Rejected("empty", f"{agent}: rewards must be a non-empty [T] array")
     if T > max_steps:
         raise Rejected("too_long", f"{agent}: {T} steps exceed the limit of {max_steps}")
-    _expect(agent, "rewards", traj.rewards, (T,), "float32")
-    _expect(agent, "obs", traj.obs, (T, spec.obs_dim), "float32")
-    _expect(agent, "last_obs", traj.last_obs, (spec.obs_dim,), "float32")
-    _expect(agent, "logp", traj.logp, (T, spec.logp_dim), "float32")
-    for name in ("terminated", "truncated", "success"):
+    _expect(agent, C.REWARDS, traj.rewards, (T,), "float32")
+    _expect(agent, C.OBS, traj.obs, (T, spec.obs_dim), "float32")
+    _expect(agent, C.LAST_OBS, traj.last_obs, (spec.obs_dim,), "float32")
+    _expect(agent, C.LOGP, traj.logp, (T, spec.logp_dim), "float32")
+    for name in (C.TERMINATED, C.TRUNCATED, C.SUCCESS):
         _expect(agent, name, traj.column(name), (T,), "bool")
     if spec.discrete:
-        _expect(agent, "actions", traj.actions, (T,), "int64")
+        _expect(agent, C.ACTIONS, traj.actions, (T,), "int64")
         if traj.actions.min() < 0 or traj.actions.max() >= spec.act_dim:
             raise Rejected("bad_action", f"{agent}.actions: outside 0..{spec.act_dim - 1}")
     else:
-        _expect(agent, "actions", traj.actions, (T, spec.act_dim), "float32")
-    for name in ("obs", "last_obs", "logp", "rewards", "actions"):
+        _expect(agent, C.ACTIONS, traj.actions, (T, spec.act_dim), "float32")
+    for name in (C.OBS, C.LAST_OBS, C.LOGP, C.REWARDS, C.ACTIONS):
         a = traj.column(name)
         if a.dtype.kind == "f" and not np.isfinite(a).all():
             raise Rejected("not_finite", f"{agent}.{name}: holds NaN or infinite values")

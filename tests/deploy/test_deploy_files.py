@@ -405,7 +405,8 @@ def test_kuberay_images_are_the_projects():
 
 def train_args(entrypoint: str):
     """The entrypoint as `mpo` parses it, with its --config read from the repository."""
-    from learner.app.cli.main import build_parser, load_config
+    from learner.app.cli.main import build_parser
+    from learner.app.cli.train import load_config
 
     words = shlex.split(entrypoint)
     assert words[0] == "mpo"

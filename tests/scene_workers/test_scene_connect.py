@@ -27,7 +27,8 @@ from learner.service.core import LearnerCore
 from learner.service.rundir import RunDir
 from learner.service.server import serve
 from protos import mpo_pb2, mpo_pb2_grpc
-from scene_workers.standalone import SceneHost, SceneMismatch
+from scene_workers.handshake import SceneMismatch
+from scene_workers.standalone import SceneHost
 from tests.support.helpers import TOY, counts_add_up, toy_core
 
 TOKEN = "scene-token"

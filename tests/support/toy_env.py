@@ -11,11 +11,16 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 
-class WalkEnv(ParallelEnv):
-    metadata = {"name": "walk_v0"}
+class PlainWalkEnv(ParallelEnv):
+    """The walk as a plain PettingZoo env: no ``agent_kind``/``agent_team``, agents named
+    the way PettingZoo's MPE names them (``adversary_0``, ``adversary_1``, ``agent_0``), so
+    their kinds come from the names (``learner.contract.mapping.agent_kind``)."""
+
+    metadata = {"name": "plain_walk_v0"}
+    AGENTS = ("adversary_0", "adversary_1", "agent_0")
 
     def __init__(self, max_steps: int = 8, goal: int = 3):
-        self.possible_agents = ["walker_0", "walker_1"]
+        self.possible_agents = list(self.AGENTS)
         self.agents: list[str] = []
         self.max_steps = max_steps
         self.goal = goal
@@ -28,12 +33,6 @@ class WalkEnv(ParallelEnv):
 
     def action_space(self, agent):
         return self._act_space
-
-    def agent_kind(self, agent):
-        return "walker"
-
-    def agent_team(self, agent):
-        return ""
 
     def _obs(self, agent):
         return np.array(
@@ -64,3 +63,16 @@ class WalkEnv(ParallelEnv):
         obs = {a: self._obs(a) for a in self.agents}
         self.agents = [a for a in self.agents if not (terms[a] or truncs[a])]
         return obs, rewards, terms, truncs, infos
+
+
+class WalkEnv(PlainWalkEnv):
+    """The walk of two walkers of kind ``walker``, with the env's own kind and team."""
+
+    metadata = {"name": "walk_v0"}
+    AGENTS = ("walker_0", "walker_1")
+
+    def agent_kind(self, agent):
+        return "walker"
+
+    def agent_team(self, agent):
+        return ""

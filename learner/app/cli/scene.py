@@ -165,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
     the learner refuses the scene, 0 otherwise."""
     token = _token(args)
     settings = _settings(args)
-    from scene_workers.standalone import LearnerRefused, SceneMismatch, host_scene
+    from scene_workers.handshake import LearnerRefused, SceneMismatch
+    from scene_workers.standalone import host_scene
 
     try:
         result = host_scene(

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import torch
 
-from learner.algo.maddpg import MADDPG, gumbel_softmax_st, joint_transitions, td_target
+from learner.algo.maddpg import MADDPG, gumbel_softmax_st, td_target
+from learner.algo.replay import joint_transitions
 from learner.contract.config import MADDPGConfig
 from learner.contract.episode import AgentTrajectory, Episode
 from learner.contract.inference import NumpyActor

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 import ray
 
-from learner.app.distributed import Job, launch
+from learner.app.distributed import launch
+from learner.app.job import Job
 from tests.support.helpers import counts_add_up, toy_cfg
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]

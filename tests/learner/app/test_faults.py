@@ -32,7 +32,7 @@ import yaml
 
 import envs
 import scene_workers.client as scene_client
-from learner.app.distributed import Job
+from learner.app.job import Job
 from learner.contract.client import LearnerClient
 from learner.service.rundir import RunDir, atomic_torch_save
 from learner.service.server import serve

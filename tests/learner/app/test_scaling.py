@@ -9,7 +9,8 @@ import pytest
 import ray
 
 from learner.app.cli.main import main
-from learner.app.distributed import Job, launch
+from learner.app.distributed import launch
+from learner.app.job import Job
 from learner.service.server import status_message
 from tests.support.helpers import counts_add_up, toy_cfg, toy_core, toy_episodes
 

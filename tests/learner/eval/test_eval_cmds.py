@@ -222,3 +222,21 @@ def test_plot_trajectory_and_video(runs, tmp_path):
         assert im.n_frames > 2
         im.seek(im.n_frames // 2)
         assert np.asarray(im.convert("RGB")).std() > 5
+
+
+def test_seats_by_kind_follow_the_training_kinds():
+    """PettingZoo-style names (``adversary_0``) without ``agent_kind``: a seat given by kind
+    is the kind training maps to a policy (the name without ``_<n>``)."""
+    from learner.app.cli.seats import assign_seats
+    from learner.contract.config import ConfigError
+    from learner.contract.mapping import PolicyMapping
+    from tests.support.toy_env import PlainWalkEnv
+
+    env = PlainWalkEnv()
+    assert set(PolicyMapping(env, "kind").specs(env)) == {"adversary", "agent"}
+    seats = assign_seats(env, {"adversary": "A"}, "B")
+    assert seats == {"adversary_0": "A", "adversary_1": "A", "agent_0": "B"}
+    seats = assign_seats(env, {"adversary": "A", "adversary_1": "C", "all": "D"}, "B")
+    assert seats == {"adversary_0": "A", "adversary_1": "C", "agent_0": "D"}
+    with pytest.raises(ConfigError, match="not an agent or kind"):
+        assign_seats(env, {"adversary_": "A"}, "B")

@@ -1,0 +1,107 @@
+"""``mpo status`` and ``mpo scale``: the operator's calls to a running distributed run."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from learner.app.cli.types import non_negative_int
+from learner.contract.config import ConfigError
+
+
+def add_parsers(sub) -> None:
+    status = sub.add_parser("status", help="the live state of a running distributed run")
+    status.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
+    status.add_argument("--json", action="store_true", help="print the status as JSON")
+    scale = sub.add_parser("scale", help="add or remove scene workers of a running run")
+    scale.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
+    scale.add_argument(
+        "--scenes", type=non_negative_int, required=True, help="wanted scene workers"
+    )
+
+
+def _client(run: Path):
+    from learner.contract.client import LearnerClient
+
+    address, token = run / "learner_address", run / "token"
+    if not address.exists() or not token.exists():
+        raise ConfigError(f"--run: {run} has no running learner (no learner_address or token)")
+    return LearnerClient(address.read_text().strip(), token.read_text().strip())
+
+
+def _rpc(call):
+    import grpc
+
+    try:
+        return call()
+    except grpc.RpcError as err:
+        raise ConfigError(
+            f"--run: the learner did not answer ({err.code().name}: {err.details()})"
+        ) from None
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    from google.protobuf.json_format import MessageToDict
+
+    client = _client(args.run)
+    s = _rpc(lambda: client.status(timeout=5))
+    if args.json:
+        import json
+
+        data = MessageToDict(
+            s, preserving_proto_field_name=True, always_print_fields_with_no_presence=True
+        )
+        print(json.dumps(data, indent=2))
+        return 0
+    print(
+        f"version {s.version}  trained {s.trained_env_steps:,}/{s.budget:,} env steps  "
+        f"{s.steps_per_second:,.0f} steps/s  lag {s.mean_policy_lag:.2f}  "
+        f"{'done' if s.done else 'running'}"
+    )
+    print(
+        f"episodes: received {s.episodes_received}  trained {s.episodes_trained}  "
+        f"stale {s.episodes_stale}  rejected {s.episodes_rejected}  "
+        f"duplicate {s.episodes_duplicate}  overflow {s.episodes_overflow}  "
+        f"buffered {s.episodes_buffered}  lost {s.episodes_lost}  "
+        f"abandoned {s.episodes_abandoned}"
+    )
+    if s.rejected_by_reason:
+        print("rejected: " + ", ".join(f"{k} {v}" for k, v in sorted(s.rejected_by_reason.items())))
+    for pid in sorted(s.policy_return):
+        print(
+            f"  {pid:<20} return {s.policy_return[pid]:8.2f}  "
+            f"success {100 * s.policy_success.get(pid, 0.0):5.1f}%"
+        )
+    print(f"scene workers (target {s.target_scenes}):")
+    for w in sorted(s.workers, key=lambda w: w.worker_id):
+        where = s.placement.get(w.worker_id)
+        on = f"  node {where.node_id[:8]} pid {where.pid}" if where else ""
+        on += "  (removed)" if w.removed else ""
+        if w.failed:
+            print(f"  {w.worker_id:<12} FAILED after {w.restarts} restarts: {w.failed}")
+            continue
+        print(
+            f"  {w.worker_id:<12} episodes {w.episodes:>7}  restarts {w.restarts}  "
+            f"seen {w.last_seen_seconds_ago:.1f}s ago{on}"
+        )
+    if "learner" in s.placement:
+        where = s.placement["learner"]
+        print(f"learner: node {where.node_id[:8]} host {where.hostname} pid {where.pid}")
+    for r in s.removed:
+        played = "did not answer" if r.episodes < 0 else f"played {r.episodes} pushed {r.pushed}"
+        print(
+            f"removed {r.worker_id}: last episode {r.last_episode}  ({played}, "
+            f"abandoned {r.abandoned})"
+        )
+    return 0
+
+
+def cmd_scale(args: argparse.Namespace) -> int:
+    client = _client(args.run)
+    reply = _rpc(lambda: client.scale(args.scenes))
+    print(f"scene workers: target {reply.target_scenes} (the driver starts or stops them)")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    return cmd_status(args) if args.command == "status" else cmd_scale(args)

@@ -1,0 +1,57 @@
+"""What the learner core keeps about each scene worker, and where it reports numbers."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Protocol
+
+
+class MetricsSink(Protocol):
+    """Where the core reports numbers (the Ray actor sends them to ``ray.util.metrics``)."""
+
+    def episode(self, worker_id: str, steps: int) -> None: ...
+    def rejected(self, reason: str) -> None: ...
+    def update(self, row: dict[str, Any], status: dict[str, Any]) -> None: ...
+
+
+class NoMetrics:
+    def episode(self, worker_id: str, steps: int) -> None:
+        pass
+
+    def rejected(self, reason: str) -> None:
+        pass
+
+    def update(self, row: dict[str, Any], status: dict[str, Any]) -> None:
+        pass
+
+
+class WorkerRecord:
+    __slots__ = (
+        "incarnation",
+        "episodes",
+        "next_index",
+        "restarts",
+        "last_seen",
+        "steps",
+        "removed",
+    )
+
+    def __init__(self) -> None:
+        self.incarnation = ""
+        self.episodes = 0
+        self.steps = 0
+        self.next_index = 0
+        self.restarts = 0
+        self.last_seen = time.monotonic()
+        self.removed = False  # scaled away (until a new one of that name connects)
+
+    def as_dict(self, now: float) -> dict[str, Any]:
+        """The worker's line of ``LearnerCore.status()["workers"]``."""
+        return {
+            "episodes": self.episodes,
+            "steps": self.steps,
+            "next_episode_index": self.next_index,
+            "restarts": self.restarts,
+            "last_seen_seconds_ago": now - self.last_seen,
+            "removed": self.removed,
+        }
