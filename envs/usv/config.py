@@ -51,12 +51,14 @@ class RewardScales:
     collision: float = 10.0
     """-scale to both boats when their hulls collide (original 1000)."""
     target_progress: float = 0.1
-    """Attacker, per step: +scale * metres it came closer to the target this step. Not in the
-    original (0 there): a potential-based term (it sums to scale * (d_start - d_end), so it
-    does not change which policy is best) that rewards speed toward the goal at once."""
+    """Attacker, per step: scale * (d_before - shaping_gamma * d_now), d = d(attacker,
+    target): F = gamma Phi(s') - Phi(s) with Phi = -scale * d. Not in the original (0 there):
+    a potential-based term (Ng et al. 1999; its discounted sum is gamma^T Phi(s_T) -
+    Phi(s_0), scale * (d_start - d_end) for gamma = 1) that rewards speed toward the goal at
+    once."""
     closing: float = 0.1
-    """Defender, per step: +scale * metres it came closer to the attacker this step
-    (potential-based, not in the original)."""
+    """Defender, per step: scale * (d_before - shaping_gamma * d_now), d = d(defender,
+    attacker) (potential-based like ``target_progress``, not in the original)."""
 
     @classmethod
     def original(cls) -> RewardScales:
@@ -69,7 +71,8 @@ class USVConfig:
     """Physics, rules and rewards of the duel. Lengths in metres, forces in newtons."""
 
     max_steps: int = 1000
-    """Decision steps per episode; reaching it truncates the episode (the paper: 1000)."""
+    """Decision steps per episode (the paper: 1000); reaching it ends the episode as a
+    termination with outcome ``timeout`` (observation slot ``time_left`` counts down to 0)."""
     frame_skip: int = 5
     """Physics substeps per decision step (``mj_step(..., nstep=frame_skip)``)."""
     timestep: float = 0.02
@@ -81,7 +84,9 @@ class USVConfig:
     defender_max_thrust: float = 10000.0
     """Defender thrust at full throttle."""
     min_throttle: float = 0.2
-    """Throttle floor: throttle = clamp(a0, min_throttle, 1); boats cannot stop or reverse."""
+    """Throttle at a0 = -1: throttle = min_throttle + (1 - min_throttle) * (clip(a0, -1, 1) +
+    1) / 2, so the whole action range acts (v0 clamped a0 to [min_throttle, 1]); boats cannot
+    stop or reverse."""
     max_rudder_deg: float = 40.0
     """Rudder angle at a1 = +-1, in degrees."""
     target_radius: float = 5.0
@@ -98,6 +103,10 @@ class USVConfig:
     """Height of ``render()`` frames in pixels (at most 640)."""
     reward_scales: RewardScales = field(default_factory=RewardScales)
     """Reward weights; pass a ``RewardScales``, a mapping of overrides, or ``"original"``."""
+    shaping_gamma: float = 0.99
+    """Discount of the potential-based progress terms (``target_progress``, ``closing``), in
+    (0, 1]: set it to the learner's discount (``ppo.gamma``; 0.99 is the default of both), so
+    the shaping adds no bias (Ng, Harada and Russell 1999). 1 gives v0's d_before - d_now."""
 
     @classmethod
     def from_kwargs(cls, **config: Any) -> USVConfig:
@@ -133,6 +142,9 @@ class USVConfig:
         _number("min_throttle", self.min_throttle)
         if not 0.0 <= self.min_throttle <= 1.0:
             raise ValueError(f"usv: min_throttle must lie in [0, 1], got {self.min_throttle}")
+        _number("shaping_gamma", self.shaping_gamma)
+        if not 0.0 < self.shaping_gamma <= 1.0:
+            raise ValueError(f"usv: shaping_gamma must lie in (0, 1], got {self.shaping_gamma}")
         _positive_float("max_rudder_deg", self.max_rudder_deg)
         if self.max_rudder_deg > 90.0:
             raise ValueError(f"usv: max_rudder_deg must be at most 90, got {self.max_rudder_deg}")

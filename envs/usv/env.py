@@ -19,6 +19,10 @@ from envs.usv.config import USVConfig  # noqa: E402
 
 MODEL_PATH = Path(__file__).with_name("usv.xml")
 
+VERSION = 1
+"""Version of the env's dynamics, observation and rewards (``USVDuelEnv``'s docstring lists
+what changed); also ``metadata["version"]``, and the ``_v1`` of ``metadata["name"]``."""
+
 # Names in usv.xml.
 ATTACKER = "attacker"
 DEFENDER = "defender"
@@ -50,23 +54,35 @@ SPAWN = {
 }
 
 OBS_SLOTS = (
-    "own_x",
-    "own_y",
+    "target_f",
+    "target_l",
     "own_cos_yaw",
     "own_sin_yaw",
-    "own_vx",
-    "own_vy",
+    "own_surge",
+    "own_sway",
     "own_target_distance",
     "enemy_visible",
-    "enemy_rel_x",
-    "enemy_rel_y",
-    "enemy_rel_vx",
-    "enemy_rel_vy",
+    "enemy_rel_f",
+    "enemy_rel_l",
+    "enemy_rel_vf",
+    "enemy_rel_vl",
+    "time_left",
 )
-_OBS_HIGH = np.array([2, 2, 1, 1, 10, 10, 2, 1, 3, 3, 20, 20], dtype=np.float32)
+"""Names of the observation's slots, in order (``USVDuelEnv``'s docstring says what each is)."""
+_OBS_HIGH = np.array([2, 2, 1, 1, 10, 10, 2, 1, 3, 3, 20, 20, 1], dtype=np.float32)
 _OBS_LOW = -_OBS_HIGH
-_OBS_LOW[[6, 7]] = 0.0
+_OBS_LOW[[6, 7, 12]] = 0.0
 _NO_ENEMY = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def throttle(a0: float, min_throttle: float) -> float:
+    """Throttle in [min_throttle, 1] (a fraction of the max thrust) for the action a0.
+
+    The whole action range maps linearly: a0 = -1 gives ``min_throttle``, a0 = +1 full
+    thrust, strictly increasing in between (when min_throttle < 1); a0 outside [-1, 1] is
+    clipped first.
+    """
+    return min_throttle + (1.0 - min_throttle) * (min(max(a0, -1.0), 1.0) + 1.0) * 0.5
 
 
 class USVDuelEnv(ParallelEnv):
@@ -74,23 +90,28 @@ class USVDuelEnv(ParallelEnv):
 
     The attacker wins by getting within ``target_radius`` (5 m) of the target, the defender by
     getting within ``capture_radius`` (5 m) of the attacker or by surviving ``max_steps``
-    decision steps (a truncation). A boat that leaves the arena loses (the other wins); hull
-    contact (``collision_distance``, 2 m, checked after capture) ends the episode as a loss for
-    both. ``envs/usv/rewards.py`` gives the order in which these are checked.
+    decision steps (outcome ``timeout``; a termination, not a truncation: it pays an outcome
+    and the observation's ``time_left`` shows it coming). A boat that leaves the arena loses
+    (the other wins); hull contact (``collision_distance``, 2 m, checked after capture) ends
+    the episode as a loss for both. ``envs/usv/rewards.py`` gives the order in which these
+    are checked.
 
     Agents ``attacker`` and ``defender``; ``agent_kind(a)`` is the agent's name and
     ``agent_team(a)`` is ``""`` (no teams).
 
-    Action, both agents: ``Box(-1, 1, (2,), float32)``. Throttle = clamp(a0, 0.2, 1) times
-    the boat's max thrust (no brake, no reverse); rudder = clamp(a1, -1, 1) times 40 degrees.
-    The thrust acts at the stern, turned by the rudder: a positive rudder turns the boat to
-    port (counter-clockwise, yaw increasing). Finite out-of-range values are clipped; a wrong
-    shape, NaN or inf raises ``ValueError`` and leaves the env untouched.
+    Action, both agents: ``Box(-1, 1, (2,), float32)``. Throttle = min_throttle + (1 -
+    min_throttle) * (clip(a0, -1, 1) + 1) / 2 (``throttle()``; with min_throttle 0.2, a0 = -1
+    gives 0.2 and a0 = +1 full) times the boat's max thrust (no brake, no reverse); rudder =
+    clip(a1, -1, 1) times 40 degrees. The thrust acts at the stern, turned by the rudder: a
+    positive rudder turns the boat to port (counter-clockwise, yaw increasing). Finite
+    out-of-range values are clipped; a wrong shape, NaN or inf raises ``ValueError`` and
+    leaves the env untouched.
 
-    Observation, both agents: ``Box((12,), float32)``, local. Vectors are in the boat's own
-    frame (f: forward along the bow, l: to port), which makes "steer to the target" and "turn
-    towards the enemy" nearly linear in the input; the world heading is kept, so the world
-    position is still determined (own - target = -R(heading) [target_f, target_l]).
+    Observation, both agents: ``Box((13,), float32)``, local (names: ``OBS_SLOTS``). Vectors
+    are in the boat's own frame (f: forward along the bow, l: to port), which makes "steer to
+    the target" and "turn towards the enemy" nearly linear in the input; the world heading is
+    kept, so the world position is still determined (own - target = -R(heading) [target_f,
+    target_l]).
     Positions are divided by 50 m (``POS_SCALE``), velocities by 5 m/s (``VEL_SCALE``):
 
     ====  ======================  =====================================================
@@ -108,17 +129,34 @@ class USVDuelEnv(ParallelEnv):
     9     enemy_rel_l             (enemy - own position), port / 50, 0 when not visible
     10    enemy_rel_vf            (enemy - own velocity), forward / 5, 0 when not visible
     11    enemy_rel_vl            (enemy - own velocity), port / 5, 0 when not visible
+    12    time_left               1 - steps / max_steps: 1 at reset, 0 at the last step
     ====  ======================  =====================================================
 
     Rewards: named terms (``rewards.ATTACKER_TERMS``, ``rewards.DEFENDER_TERMS``) weighted by
     ``config.reward_scales``, each reported per step in ``infos[agent]["reward_terms"]``. At
     an agent's last step ``infos[agent]`` also holds ``success`` (it won) and ``outcome``.
 
+    The progress terms ``target_progress`` and ``closing`` are potential-based for the
+    learner's discount: F = gamma * Phi(s') - Phi(s), Phi = -scale * distance, gamma =
+    ``config.shaping_gamma`` (set it to the learner's gamma).
+
     Config: the keyword arguments are the fields of ``USVConfig``; ``render_mode`` may be
     ``None`` or ``"rgb_array"`` (frames from the top-down camera).
+
+    Versions (``VERSION``, ``metadata["version"]``): v0 (``usv_duel_v0``): throttle =
+    clamp(a0, min_throttle, 1), so all a0 <= 0.2 act alike; progress terms d_before - d_now
+    (potential-based only for gamma = 1); the timeout a truncation; 12 observation floats.
+    v1 (``usv_duel_v1``): throttle over the whole range of a0; progress terms d_before -
+    shaping_gamma * d_now; the timeout a termination; 13 floats (slot 12 ``time_left``).
+    Policies trained on v0 do not fit v1 (13 inputs, not 12).
     """
 
-    metadata = {"name": "usv_duel_v0", "render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {
+        "name": "usv_duel_v1",
+        "version": VERSION,
+        "render_modes": ["rgb_array"],
+        "render_fps": 10,
+    }
 
     def __init__(self, render_mode: str | None = None, **config: Any) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -143,6 +181,7 @@ class USVDuelEnv(ParallelEnv):
         self._min_throttle = cfg.min_throttle
         self._max_rudder = math.radians(cfg.max_rudder_deg)
         self._scales = cfg.reward_scales
+        self._gamma = cfg.shaping_gamma
 
         self._action_spaces = {a: spaces.Box(-1.0, 1.0, (2,), np.float32) for a in AGENTS}
         self._observation_spaces = {a: spaces.Box(_OBS_LOW, _OBS_HIGH) for a in AGENTS}
@@ -204,11 +243,11 @@ class USVDuelEnv(ParallelEnv):
         b0, b1 = _checked_action(actions, DEFENDER)
         # All input is valid: now touch the state.
         lo, rmax, ctrl = self._min_throttle, self._max_rudder, self._ctrl
-        thrust = self._thrust[0] * min(max(a0, lo), 1.0)
+        thrust = self._thrust[0] * throttle(a0, lo)
         rudder = rmax * min(max(a1, -1.0), 1.0)
         ctrl[0] = thrust * math.cos(rudder)
         ctrl[1] = -thrust * math.sin(rudder)  # thrust turned to starboard: the bow goes to port
-        thrust = self._thrust[1] * min(max(b0, lo), 1.0)
+        thrust = self._thrust[1] * throttle(b0, lo)
         rudder = rmax * min(max(b1, -1.0), 1.0)
         ctrl[2] = thrust * math.cos(rudder)
         ctrl[3] = -thrust * math.sin(rudder)
@@ -257,6 +296,7 @@ class USVDuelEnv(ParallelEnv):
         u0, v0, _, u1, v1, _ = self._qvel.tolist()
         cx, cy = TARGET
         ps, vs = 1.0 / POS_SCALE, 1.0 / VEL_SCALE
+        time_left = 1.0 - self._steps / self.config.max_steps
         c0, s0, c1, s1 = math.cos(h0), math.sin(h0), math.cos(h1), math.sin(h1)
         tx0, ty0, tx1, ty1 = cx - x0, cy - y0, cx - x1, cy - y1  # boat -> target, world
         d_target0 = math.hypot(tx0, ty0)
@@ -283,12 +323,12 @@ class USVDuelEnv(ParallelEnv):
             e0 = e1 = _NO_ENEMY
         obs_a = np.array(
             ((tx0 * c0 + ty0 * s0) * ps, (ty0 * c0 - tx0 * s0) * ps, c0, s0,
-             (u0 * c0 + v0 * s0) * vs, (v0 * c0 - u0 * s0) * vs, d_target0 * ps, *e0),
+             (u0 * c0 + v0 * s0) * vs, (v0 * c0 - u0 * s0) * vs, d_target0 * ps, *e0, time_left),
             dtype=np.float32,
         )  # fmt: skip
         obs_d = np.array(
             ((tx1 * c1 + ty1 * s1) * ps, (ty1 * c1 - tx1 * s1) * ps, c1, s1,
-             (u1 * c1 + v1 * s1) * vs, (v1 * c1 - u1 * s1) * vs, d_target1 * ps, *e1),
+             (u1 * c1 + v1 * s1) * vs, (v1 * c1 - u1 * s1) * vs, d_target1 * ps, *e1, time_left),
             dtype=np.float32,
         )  # fmt: skip
         out0 = not (0.0 <= x0 <= ARENA_SIZE and 0.0 <= y0 <= ARENA_SIZE)
@@ -297,13 +337,13 @@ class USVDuelEnv(ParallelEnv):
 
     def _transition(self) -> tuple[dict, dict, dict, dict, dict]:
         obs_a, obs_d, (d_target, d_pair, out0, out1) = self._observe()
-        s = self._scales
+        s, gamma = self._scales, self._gamma
         before_target, before_pair = self._distances
         self._distances = (d_target, d_pair)
         terms_a = {
             "target_distance": s.target_distance * rewards.target_distance(d_target),
             "defender_proximity": s.defender_proximity * rewards.defender_proximity(d_pair),
-            "target_progress": s.target_progress * rewards.progress(before_target, d_target),
+            "target_progress": s.target_progress * rewards.progress(before_target, d_target, gamma),
             "win": 0.0,
             "lose": 0.0,
             "out_of_bounds": 0.0,
@@ -311,7 +351,7 @@ class USVDuelEnv(ParallelEnv):
         }
         terms_d = {
             "attacker_distance": s.attacker_distance * rewards.attacker_distance(d_pair),
-            "closing": s.closing * rewards.progress(before_pair, d_pair),
+            "closing": s.closing * rewards.progress(before_pair, d_pair, gamma),
             "win": 0.0,
             "lose": 0.0,
             "out_of_bounds": 0.0,
@@ -320,7 +360,6 @@ class USVDuelEnv(ParallelEnv):
         info_a = {"reward_terms": terms_a}
         info_d = {"reward_terms": terms_d}
         done = False
-        truncated = False
         cfg = self.config
         if (
             out0
@@ -346,15 +385,14 @@ class USVDuelEnv(ParallelEnv):
                 terms_d[result_d] = rewards.terminal_reward(result_d, s)
                 info_a.update(success=result_a == rewards.WIN, outcome=outcome)
                 info_d.update(success=result_d == rewards.WIN, outcome=outcome)
-                truncated = outcome == rewards.TIMEOUT
-                done = not truncated
+                done = True  # every ending, the timeout included, is a termination
                 self.agents = []
         rew = {ATTACKER: sum(terms_a.values()), DEFENDER: sum(terms_d.values())}
         return (
             {ATTACKER: obs_a, DEFENDER: obs_d},
             rew,
             {ATTACKER: done, DEFENDER: done},
-            {ATTACKER: truncated, DEFENDER: truncated},
+            {ATTACKER: False, DEFENDER: False},  # the timeout terminates: see resolve_outcome
             {ATTACKER: info_a, DEFENDER: info_d},
         )
 

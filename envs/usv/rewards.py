@@ -41,9 +41,12 @@ def attacker_distance(d_enemy: float) -> float:
     return -d_enemy
 
 
-def progress(d_before: float, d_now: float) -> float:
-    """Potential-based shaping: the metres a distance shrank this step (negative if it grew)."""
-    return d_before - d_now
+def progress(d_before: float, d_now: float, gamma: float) -> float:
+    """Potential-based shaping F = gamma * Phi(s') - Phi(s) with Phi = -distance (metres):
+    d_before - gamma * d_now (Ng, Harada and Russell 1999). Under the learner's discount
+    gamma its discounted sum over an episode is gamma^T Phi(s_T) - Phi(s_0), whatever
+    happens in between; with gamma = 1 it is the metres the distance shrank."""
+    return d_before - gamma * d_now
 
 
 def terminal_reward(result: str, scales: RewardScales) -> float:
@@ -77,7 +80,9 @@ def resolve_outcome(
        so a defender parked on the target cannot win by sitting there);
     3. the boats are within ``capture_radius``: defender wins;
     4. the boats are within ``collision_distance`` (hull contact): both get ``collision``;
-    5. the step limit: the defender survived, so it wins (a truncation, not a termination).
+    5. the step limit: the defender survived, so it wins. A termination, not a time-limit
+       truncation (Pardo et al. 2018): the timeout pays an outcome, and the observation's
+       ``time_left`` slot shows it coming.
     """
     if attacker_out or defender_out:
         att = OUT_OF_BOUNDS if attacker_out else WIN

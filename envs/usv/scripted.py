@@ -1,8 +1,9 @@
 """Scripted reference players of the USV duel.
 
-They read the same 12-float observation a learned agent gets (slots in ``USVDuelEnv``'s
-docstring) and return an action ``np.float32`` array of shape (2,): [throttle, rudder].
-All steer with a proportional rudder on the heading error, full throttle.
+They read the same observation a learned agent gets (slots in ``USVDuelEnv``'s docstring;
+they use slots 0..11, not ``time_left``) and return an action ``np.float32`` array of shape
+(2,): [throttle, rudder]. All steer with a proportional rudder on the heading error, full
+throttle (a0 = 1: full thrust in v0 and v1 alike).
 """
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ _TWO_PI = 2.0 * math.pi
 
 
 def world_frame(obs: np.ndarray) -> list[float]:
-    """The observation with its vectors turned back into the world frame: own position
-    relative to the target, cos/sin heading, own velocity, distance, visibility, the enemy's
-    relative position and velocity (the players below reason in world coordinates)."""
+    """Slots 0..11 of the observation with their vectors turned back into the world frame
+    (12 floats): own position relative to the target, cos/sin heading, own velocity,
+    distance, visibility, the enemy's relative position and velocity (the players below
+    reason in world coordinates; ``time_left``, slot 12, is dropped)."""
     o = obs.tolist()
     c, s = o[2], o[3]
 

@@ -1,4 +1,4 @@
-"""USV duel: PettingZoo API, determinism, spaces, spawns, observation slots and config."""
+"""USV duel: PettingZoo API, version, determinism, spaces, spawns, observation slots, config."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import envs
+import envs.usv
 from envs.usv import USVConfig, USVDuelEnv, make_scripted
 from envs.usv.env import OBS_SLOTS, POS_SCALE, VEL_SCALE
 
@@ -35,6 +36,18 @@ def test_parallel_seed_test_passes():
     parallel_seed_test(lambda: USVDuelEnv())
 
 
+def test_env_is_version_1_in_its_name_metadata_and_module():
+    assert envs.usv.VERSION == 1 and "VERSION" in envs.usv.__all__
+    assert USVDuelEnv.metadata["name"] == "usv_duel_v1"
+    assert USVDuelEnv.metadata["version"] == 1
+    env = envs.make("usv", frame_skip=2)  # __init__ rewrites render_fps: version stays
+    assert (env.metadata["name"], env.metadata["version"], env.metadata["render_fps"]) == (
+        "usv_duel_v1",
+        1,
+        25,
+    )
+
+
 def test_registry_builds_the_env_and_scripted_players():
     env = envs.make("usv", obs_range=20.0)
     assert isinstance(env, USVDuelEnv) and env.config.obs_range == 20.0
@@ -50,9 +63,11 @@ def test_agents_kinds_teams_and_spaces():
         space = env.action_space(a)
         assert space.shape == (2,) and space.dtype == np.float32
         assert np.all(space.low == -1.0) and np.all(space.high == 1.0)
-        assert env.observation_space(a).shape == (12,)
-        assert env.observation_space(a).dtype == np.float32
-    assert len(OBS_SLOTS) == 12
+        obs_space = env.observation_space(a)
+        assert obs_space.shape == (13,) and obs_space.dtype == np.float32
+        assert (obs_space.low[12], obs_space.high[12]) == (0.0, 1.0)  # time_left
+        assert (obs_space.low[6], obs_space.low[7], obs_space.high[7]) == (0.0, 0.0, 1.0)
+    assert len(OBS_SLOTS) == 13 and OBS_SLOTS[12] == "time_left"
     with pytest.raises(ValueError, match="ghost"):
         env.agent_kind("ghost")
 
@@ -128,16 +143,18 @@ def test_observation_slots_match_the_state():
         tf / POS_SCALE, tl / POS_SCALE, math.cos(0.3), math.sin(0.3),
         vf / VEL_SCALE, vl / VEL_SCALE, math.hypot(20, 10) / POS_SCALE, 1.0,
         ef / POS_SCALE, el / POS_SCALE, evf / VEL_SCALE, evl / VEL_SCALE,
+        1.0,  # time_left: 1 after a reset
     ]  # fmt: skip
     np.testing.assert_allclose(obs_a, expect_a, rtol=1e-6, atol=1e-6)
     df, dl = own_frame(-15.0, -20.0, -2.0)
     dvf, dvl = own_frame(-2.0, -2.5, -2.0)
-    expect_d = [1.0, df / POS_SCALE, dl / POS_SCALE, dvf / VEL_SCALE, dvl / VEL_SCALE]
+    expect_d = [1.0, df / POS_SCALE, dl / POS_SCALE, dvf / VEL_SCALE, dvl / VEL_SCALE, 1.0]
     np.testing.assert_allclose(obs_d[7:], expect_d, rtol=1e-6, atol=1e-6)
     # the world frame comes back from the observation alone (what the scripted players use)
     from envs.usv.scripted import world_frame
 
     w = world_frame(obs_a)
+    assert len(w) == 12  # slots 0..11: time_left is not the scripted players' business
     np.testing.assert_allclose(w[:2], [(30 - 50) / POS_SCALE, (40 - 50) / POS_SCALE], atol=1e-6)
     np.testing.assert_allclose(w[4:6], [1.0 / VEL_SCALE, -2.0 / VEL_SCALE], atol=1e-6)
     np.testing.assert_allclose(w[8:], [0.3, 0.4, 0.4, 0.5], atol=1e-6)
@@ -148,7 +165,8 @@ def test_observation_slots_match_the_state():
     far.reset(seed=0)
     place(far, (30.0, 40.0, 0.3), (45.0, 60.0, -2.0))
     obs_a, obs_d, _ = far._observe()
-    assert obs_a[7] == 0.0 and np.all(obs_a[8:] == 0.0) and np.all(obs_d[7:] == 0.0)
+    assert obs_a[7] == 0.0 and np.all(obs_a[8:12] == 0.0) and np.all(obs_d[7:12] == 0.0)
+    assert obs_a[12] == obs_d[12] == 1.0
 
 
 def test_observations_are_in_their_space_over_episodes():
@@ -176,6 +194,10 @@ def test_observations_are_in_their_space_over_episodes():
         ("max_rudder_deg", 120.0),
         ("capture_radius", 0.0),
         ("render_width", 2000),
+        ("shaping_gamma", 0.0),
+        ("shaping_gamma", 1.01),
+        ("shaping_gamma", float("nan")),
+        ("shaping_gamma", "0.99"),
     ],
 )
 def test_bad_config_values_raise_naming_the_field(key, value):
@@ -195,6 +217,7 @@ def test_unknown_config_keys_and_reward_terms_raise():
 
 
 def test_config_overrides_reach_the_simulation():
+    assert USVDuelEnv().config.shaping_gamma == 0.99  # the learner's default ppo.gamma
     env = USVDuelEnv(frame_skip=3, timestep=0.01, max_steps=7, reward_scales={"win": 2.0})
     assert env.model.opt.timestep == 0.01
     assert env.config.reward_scales.win == 2.0 and env.config.reward_scales.lose == 10.0

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from envs.usv import USVDuelEnv
+from envs.usv.env import throttle as throttle_of
 from tests.envs.test_usv import ATT, DEF, act, place
 
 
@@ -57,14 +58,15 @@ def test_water_drag_model_is_the_one_the_prediction_uses():
     assert env.data.qfrc_passive[0] == pytest.approx(-expected, rel=1e-6)
 
 
-@pytest.mark.parametrize("throttle", [1.0, 0.5])
-def test_full_throttle_reaches_the_predicted_steady_speed_and_never_reverses(throttle):
+@pytest.mark.parametrize(("a0", "throttle"), [(1.0, 1.0), (-0.25, 0.5)])
+def test_full_throttle_reaches_the_predicted_steady_speed_and_never_reverses(a0, throttle):
     env = USVDuelEnv()
+    assert throttle_of(a0, env.config.min_throttle) == throttle  # 0.2 + 0.8 * 0.375 = 0.5
     env.reset(seed=0)
     place(env, (5.0, 5.0, 0.0), (80.0, 80.0, 0.0))  # east along y = 5, far from everything
     speeds = []
     for _ in range(100):  # 10 s, ~50 m
-        env.step(act(a=(throttle, 0.0), d=(0.2, 1.0)))
+        env.step(act(a=(a0, 0.0), d=(-1.0, 1.0)))
         speeds.append(forward_speed(env, ATT))
     predicted = predicted_steady_speed(env, throttle * env.config.attacker_max_thrust)
     measured = float(np.mean(speeds[-10:]))
@@ -95,7 +97,7 @@ def test_full_rudder_turns_in_a_bounded_circle():
     place(env, (25.0, 25.0, 0.0), (80.0, 80.0, 0.0))
     yaw, xy = [], []
     for _ in range(200):  # 20 s
-        env.step(act(a=(1.0, 1.0), d=(0.2, -1.0)))
+        env.step(act(a=(1.0, 1.0), d=(-1.0, -1.0)))
         yaw.append(env.data.qpos[2])
         xy.append(env.data.qpos[:2].copy())
     xy = np.array(xy[50:])  # after the turn has settled
@@ -110,3 +112,36 @@ def test_full_rudder_turns_in_a_bounded_circle():
     assert np.all(np.diff(yaw) > 0.0)
     assert radius.max() < 10.0 and radius.max() - radius.min() < 0.1  # a circle, ~7 m
     assert env.agents  # never left the arena or reached the target
+
+
+def test_throttle_maps_the_whole_action_range_strictly_increasing():
+    a0 = np.linspace(-1.0, 1.0, 201)
+    thr = np.array([throttle_of(a, 0.2) for a in a0])
+    assert thr[0] == 0.2 and thr[-1] == 1.0 and throttle_of(0.0, 0.2) == pytest.approx(0.6)
+    assert np.all(np.diff(thr) > 0.0)
+    np.testing.assert_allclose(np.diff(thr), 0.8 / 200, rtol=1e-9)  # linear, slope 0.4
+    assert (throttle_of(-7.0, 0.2), throttle_of(3.0, 0.2)) == (0.2, 1.0)  # clipped first
+    assert (throttle_of(-1.0, 0.0), throttle_of(0.0, 0.0), throttle_of(1.0, 1.0)) == (0.0, 0.5, 1.0)
+    # An untrained Gaussian policy (mean 0, sigma 0.6): the share of throttle samples that act
+    # alike (the floor) is P(a0 <= -1) = 4.8 %; v0's clamp(a0, 0.2, 1) had P(a0 <= 0.2) = 63 %.
+    samples = np.random.default_rng(0).normal(0.0, 0.6, 100_000)
+    v1 = np.array([throttle_of(a, 0.2) for a in samples])
+    assert np.mean(v1 == 0.2) == pytest.approx(0.0478, abs=0.003)
+    assert np.mean(np.maximum(samples, 0.2) == 0.2) == pytest.approx(0.6306, abs=0.005)
+
+
+def test_throttle_sweep_gives_strictly_increasing_thrust_in_ctrl():
+    env = USVDuelEnv()
+    thrust = {ATT: [], DEF: []}
+    for a0 in np.linspace(-1.0, 1.0, 21):
+        env.reset(seed=0)
+        env.step(act(a=(a0, 0.0), d=(-a0, 0.5)))
+        ctrl = env.data.ctrl.tolist()  # [a_surge, a_sway, d_surge, d_sway]
+        assert ctrl[1] == 0.0  # no rudder: all thrust along the hull
+        thrust[ATT].append(ctrl[0] / env.config.attacker_max_thrust)
+        thrust[DEF].append(math.hypot(ctrl[2], ctrl[3]) / env.config.defender_max_thrust)
+    att, dfd = np.array(thrust[ATT]), np.array(thrust[DEF])[::-1]  # defender swept downwards
+    expected = 0.2 + 0.8 * np.linspace(0.0, 1.0, 21)
+    np.testing.assert_allclose(att, expected, rtol=1e-6)
+    np.testing.assert_allclose(dfd, expected, rtol=1e-6)
+    assert att[0] == pytest.approx(0.2) and att[-1] == 1.0 and np.all(np.diff(att) > 0.0)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from envs.usv import USVDuelEnv
+from envs.usv import USVDuelEnv, make_scripted
 from envs.usv.rewards import ATTACKER_TERMS, DEFENDER_TERMS
 from tests.envs.test_usv import ATT, DEF, act, place
 
@@ -69,18 +69,76 @@ def test_collision_when_capture_radius_is_smaller_than_hull_contact():
     assert info[ATT]["outcome"] == "captured"
 
 
-def test_step_limit_truncates_and_the_defender_wins():
+def test_step_limit_terminates_and_the_defender_wins():
     env = USVDuelEnv(max_steps=5)
-    env.reset(seed=1)
+    obs, _ = env.reset(seed=1)
+    time_left = [obs[ATT][12]]
     for i in range(5):
-        _, rew, term, trunc, info = env.step(act(a=(0.2, 1.0), d=(0.2, -1.0)))
+        obs, rew, term, trunc, info = env.step(act(a=(-1.0, 1.0), d=(-1.0, -1.0)))
         assert ("outcome" in info[ATT]) == (i == 4)
-    assert trunc == {ATT: True, DEF: True} and term == {ATT: False, DEF: False}
+        assert term == {ATT: i == 4, DEF: i == 4} and trunc == {ATT: False, DEF: False}
+        assert obs[ATT][12] == obs[DEF][12]
+        time_left.append(obs[ATT][12])
+    # time_left = 1 - steps / max_steps: 1 at reset, 0 at the last step (float32)
+    np.testing.assert_array_equal(time_left, np.float32([1.0, 0.8, 0.6, 0.4, 0.2, 0.0]))
     assert info[ATT]["outcome"] == "timeout"
+    assert info[DEF]["reward_terms"]["win"] == 10.0 and info[ATT]["reward_terms"]["lose"] == -10.0
     assert info[DEF]["success"] is True and info[ATT]["success"] is False
     assert env.agents == []
     with pytest.raises(ValueError, match="reset"):
         env.step(act())
+
+
+def distances(env: USVDuelEnv) -> tuple[float, float]:
+    """d(attacker, target) and d(attacker, defender) in metres, from the state."""
+    ax, ay, _, dx, dy, _ = env.data.qpos.tolist()
+    return math.hypot(ax - 50.0, ay - 50.0), math.hypot(dx - ax, dy - ay)
+
+
+def shaping_episode(seed: int, **config) -> tuple[np.ndarray, np.ndarray, list, str]:
+    """One episode of a seeded random attacker vs the scripted defender: the target_progress
+    and closing terms per step, the distances at every state s_0 .. s_T, and the outcome."""
+    env = USVDuelEnv(**config)
+    obs, _ = env.reset(seed=seed)
+    defender = make_scripted(DEF)
+    rng = np.random.default_rng(seed)
+    progress, closing, dist = [], [], [distances(env)]
+    while env.agents:
+        actions = {ATT: rng.uniform(-1, 1, 2).astype(np.float32), DEF: defender(obs[DEF])}
+        obs, _, _, _, info = env.step(actions)
+        progress.append(info[ATT]["reward_terms"]["target_progress"])
+        closing.append(info[DEF]["reward_terms"]["closing"])
+        dist.append(distances(env))
+    return np.array(progress), np.array(closing), dist, info[ATT]["outcome"]
+
+
+# Seeded episodes that end in three ways: (seed, max_steps, outcome).
+SHAPING_EPISODES = [(0, 1000, "out_of_bounds"), (2, 1000, "captured"), (2, 40, "timeout")]
+
+
+@pytest.mark.parametrize(("seed", "max_steps", "outcome"), SHAPING_EPISODES)
+def test_progress_terms_telescope_with_shaping_gamma_one(seed, max_steps, outcome):
+    progress, closing, dist, ended = shaping_episode(seed, shaping_gamma=1.0, max_steps=max_steps)
+    (d_target_0, d_pair_0), (d_target_T, d_pair_T) = dist[0], dist[-1]
+    assert ended == outcome and len(progress) > 10
+    assert progress.sum() == pytest.approx(0.1 * (d_target_0 - d_target_T), abs=1e-6)
+    assert closing.sum() == pytest.approx(0.1 * (d_pair_0 - d_pair_T), abs=1e-6)
+
+
+@pytest.mark.parametrize(("seed", "max_steps", "outcome"), SHAPING_EPISODES)
+def test_progress_terms_are_potential_based_for_the_shaping_gamma(seed, max_steps, outcome):
+    gamma, scale = 0.9, 0.1
+    progress, closing, dist, ended = shaping_episode(seed, shaping_gamma=gamma, max_steps=max_steps)
+    assert ended == outcome
+    T = len(progress)
+    discount = gamma ** np.arange(T)
+    phi_target = [-scale * d for d, _ in dist]  # Phi(s_0) .. Phi(s_T)
+    phi_pair = [-scale * d for _, d in dist]
+    # sum_t gamma^t F_t = gamma^T Phi(s_T) - Phi(s_0), F_t = gamma Phi(s_t+1) - Phi(s_t)
+    assert discount @ progress == pytest.approx(gamma**T * phi_target[-1] - phi_target[0], abs=1e-6)
+    assert discount @ closing == pytest.approx(gamma**T * phi_pair[-1] - phi_pair[0], abs=1e-6)
+    np.testing.assert_allclose(progress, gamma * np.array(phi_target[1:]) - phi_target[:-1])
+    np.testing.assert_allclose(closing, gamma * np.array(phi_pair[1:]) - phi_pair[:-1])
 
 
 def test_reward_terms_are_reported_every_step_and_sum_to_the_reward():
@@ -88,6 +146,7 @@ def test_reward_terms_are_reported_every_step_and_sum_to_the_reward():
     env.reset(seed=3)
     rng = np.random.default_rng(0)
     steps = 0
+    before = distances(env)
     while env.agents:
         actions = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
         _, rew, _, _, info = env.step(actions)
@@ -101,6 +160,10 @@ def test_reward_terms_are_reported_every_step_and_sum_to_the_reward():
         assert terms_a["target_distance"] == pytest.approx(-1e-4 * d_target)
         assert terms_a["defender_proximity"] == pytest.approx(-0.01 / d_pair)
         assert terms_d["attacker_distance"] == pytest.approx(-1e-4 * d_pair)
+        # potential-based with the default shaping_gamma 0.99: 0.1 * (d_before - 0.99 d_now)
+        assert terms_a["target_progress"] == pytest.approx(0.1 * (before[0] - 0.99 * d_target))
+        assert terms_d["closing"] == pytest.approx(0.1 * (before[1] - 0.99 * d_pair))
+        before = (d_target, d_pair)
         steps += 1
     assert steps > 1 and info[ATT]["outcome"] in OUTCOMES
 

@@ -58,3 +58,18 @@ def test_evading_beats_driving_straight_at_the_target():
     rate_evade, _ = attacker_success_rate(make_scripted(ATT), episodes=200)
     print(f"attacker success: straight {rate_straight:.1%}, evading {rate_evade:.1%}")
     assert rate_evade > rate_straight
+
+
+def test_scripted_players_read_slots_0_to_11_and_ignore_time_left():
+    env = USVDuelEnv(obs_range=float("inf"))  # the enemy in sight: every slot is used
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        obs, *_ = env.step({ATT: np.array((1.0, 0.3), np.float32), DEF: np.ones(2, np.float32)})
+    for agent in (ATT, DEF):
+        assert obs[agent].shape == (13,) and obs[agent][7] == 1.0
+        assert obs[agent][12] == np.float32(1.0 - 20 / 1000)
+        late = obs[agent].copy()
+        late[12] = 0.0
+        policy = make_scripted(agent)
+        assert np.array_equal(policy(obs[agent]), policy(late))
+        assert policy(obs[agent])[0] == 1.0  # full throttle: the same thrust in v0 and v1
