@@ -95,7 +95,7 @@ def main() -> None:
             "steps": args.steps,
             "seed": args.seed,
             "eval_episodes": 0,
-            "scripted_opponents": args.scripted_opponents,
+            "league": {"scripted_ratio": args.scripted_opponents},
         }
     ).with_algo_defaults()
     start = time.perf_counter()

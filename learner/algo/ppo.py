@@ -18,7 +18,7 @@ import torch
 from learner.algo.gae import gae
 from learner.algo.networks import Actor, Critic
 from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
-from learner.algo.selector import Selected, select
+from learner.algo.selector import Selected, select, snapshot_donors
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig, SelectorConfig
 from learner.contract.episode import Episode, critic_obs, local_obs
@@ -79,7 +79,8 @@ class PPOAlgorithm:
     ) -> tuple[dict[str, dict[str, torch.Tensor]], dict[str, float]]:
         """The round's training batch of each policy (the selector's choice, with advantages
         and returns, unlikely borrowed steps dropped) and the selector's counts."""
-        chosen, counts = select(episodes, self.kinds, self.selector_cfg)
+        donors = snapshot_donors(episodes, self.kinds)
+        chosen, counts = select(episodes, self.kinds, self.selector_cfg, donors)
         batches = {}
         for pid, items in chosen.items():
             if items:

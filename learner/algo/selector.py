@@ -17,6 +17,11 @@ higher returns first, whole trajectories only, until the borrowed steps would
 exceed ``share_ratio`` times its own step count. Borrowed steps keep their
 behaviour log-probs; the learner drops those its own policy finds less likely
 than ``min_prob`` (``ratio`` mode), and counts them.
+
+With the self-play league, the frozen snapshots of a kind are donors too: an episode a
+snapshot attacker won is an effective trajectory of kind attacker that the learning
+attacker may borrow. So with one policy per kind MPO's sharing still has someone to
+borrow from (the paper's M scenes' best trajectories, across time as well as scenes).
 """
 
 from __future__ import annotations
@@ -105,17 +110,25 @@ def label_round(
 
 
 def select(
-    episodes: list[Episode], kinds: dict[str, str], cfg: SelectorConfig
+    episodes: list[Episode],
+    kinds: dict[str, str],
+    cfg: SelectorConfig,
+    donors: dict[str, str] | None = None,
 ) -> tuple[dict[str, list[Selected]], dict[str, SelectionCounts]]:
     """Choose, for every policy in ``kinds`` (policy id -> kind), the trajectories
-    it trains on this round, and count the choice."""
-    labelled, thresholds = label_round(episodes, kinds, cfg.aux_top_fraction)
+    it trains on this round, and count the choice. ``donors`` (player id -> kind) are
+    frozen players of the round, the league's snapshots: nobody trains them, but their
+    effective trajectories are borrowed like those of any other policy of their kind."""
+    donors = donors or {}
+    labelled, thresholds = label_round(episodes, {**kinds, **donors}, cfg.aux_top_fraction)
     chosen: dict[str, list[Selected]] = {pid: [] for pid in kinds}
     counts = {
         pid: SelectionCounts(threshold=thresholds.get(k, math.inf)) for pid, k in kinds.items()
     }
     for ep, agent, label in labelled:
         pid = ep.trajectories[agent].policy_id
+        if pid not in counts:  # a donor's trajectory: only ever borrowed
+            continue
         n = counts[pid]
         if cfg.enabled and cfg.own == "effective" and label == PLAIN:
             n.own_skipped += 1
@@ -136,7 +149,10 @@ def select(
         cap = math.floor(cfg.share_ratio * n.own_steps)
         for ep, agent, label in effective:
             traj = ep.trajectories[agent]
-            if traj.policy_id == pid or kinds[traj.policy_id] != kind:
+            if (
+                traj.policy_id == pid
+                or kinds.get(traj.policy_id, donors.get(traj.policy_id)) != kind
+            ):
                 continue
             if n.borrowed_steps + len(traj) > cap:
                 n.capped_trajs += 1
@@ -147,3 +163,15 @@ def select(
             n.borrowed_complete += label == COMPLETE
             n.borrowed_auxiliary += label == AUXILIARY
     return chosen, counts
+
+
+def snapshot_donors(episodes: list[Episode], kinds: dict[str, str]) -> dict[str, str]:
+    """The league snapshots that played in the round (``"<pid>@v<n>"`` of a policy in
+    ``kinds``), each with its policy's kind: ``select``'s donors."""
+    donors = {}
+    for ep in episodes:
+        for traj in ep.trajectories.values():
+            pid, sep, _ = traj.policy_id.rpartition("@")
+            if sep and pid in kinds:
+                donors[traj.policy_id] = kinds[pid]
+    return donors

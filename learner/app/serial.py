@@ -15,8 +15,17 @@ import torch
 
 import envs
 from learner.algo.factory import make_algorithm
-from learner.app.summary import progress_bar, progress_text, scripted_eval, write_summary
+from learner.algo.schedule import BudgetSchedule
+from learner.app.league_play import make_league
+from learner.app.summary import (
+    periodic_eval,
+    progress_bar,
+    progress_text,
+    scripted_eval,
+    write_summary,
+)
 from learner.contract.config import TrainConfig
+from learner.contract.episode import Episode
 from learner.contract.problem import build_problem, opponent_pool
 from learner.contract.runner import SceneRunner, collect
 from learner.contract.stats import round_stats
@@ -47,6 +56,8 @@ class SerialTrainer:
             )
             for i in range(cfg.scenes)
         ]
+        self.league = make_league(cfg, self.problem.mapping)
+        self.schedule = BudgetSchedule(cfg.steps)
         self.env_steps = 0
         self.episodes = 0
         self.rounds = 0
@@ -70,6 +81,8 @@ class SerialTrainer:
             },
             "episode_index": [r.episode_index for r in self.runners],
             "untrained": self.untrained,
+            "schedule": self.schedule.state_dict(),
+            "league": self.league.state_dict() if self.league else None,
         }
 
     def _restore(self) -> None:
@@ -81,6 +94,11 @@ class SerialTrainer:
         for runner, index in zip(self.runners, state["episode_index"], strict=False):
             runner.episode_index = index
         self.untrained = state.get("untrained")
+        self.schedule = BudgetSchedule.from_state(
+            state.get("schedule"), self.env_steps, self.cfg.steps
+        )
+        if self.league and state.get("league"):
+            self.league.load_state_dict(state["league"])
         self.run.truncate_metrics(self.algo.version)
 
     def checkpoint(self) -> None:
@@ -91,15 +109,26 @@ class SerialTrainer:
         weights = self.algo.actor_weights()
         for runner in self.runners:
             runner.set_weights(weights, self.algo.version)
-        return collect(self.runners, self.cfg.steps_per_round)
+        if not self.league:
+            return collect(self.runners, self.cfg.steps_per_round)
+        return collect(self.runners, self.cfg.steps_per_round, self._league_episode)
+
+    def _league_episode(self, runner: SceneRunner) -> Episode:
+        """One episode with the league's seating for it, its result booked."""
+        assignment = self.league.draw(runner.scene_id)
+        episode = runner.run_episode(**self.league.seating(runner.scene_id, assignment))
+        self.league.record(episode, assignment)
+        return episode
 
     def train_round(self) -> dict[str, Any]:
         start = time.perf_counter()
         episodes = self.collect_round()
         collected = time.perf_counter()
         steps = sum(ep.num_steps for ep in episodes)
-        progress = min(self.env_steps / self.cfg.steps, 1.0)
-        stats = self.algo.update(episodes, progress)
+        stats = self.algo.update(episodes, self.schedule.progress(self.env_steps))
+        if self.league:
+            self.league.after_update(self.algo.version, self.algo.actor_weights())
+            stats.update(self.league.stats())
         done = time.perf_counter()
         self.env_steps += steps
         self.episodes += len(episodes)
@@ -116,6 +145,12 @@ class SerialTrainer:
             **round_stats(episodes),
             **stats,
         }
+        if self.cfg.eval_every and self.rounds % self.cfg.eval_every == 0:
+            evaluated, results = periodic_eval(self.cfg, self.problem, self.algo.actor_weights())
+            if self.league and results:
+                self.league.rate_evaluation(results)
+                evaluated.update(self.league.stats())
+            row.update(evaluated)
         self.run.log(row)
         return row
 

@@ -24,6 +24,25 @@ def scripted_eval(
     return evaluate(cfg.env, cfg.env_config, problem.mapping, weights, cfg.eval_episodes, cfg.seed)
 
 
+def periodic_eval(
+    cfg: TrainConfig, problem: Problem, weights: dict[str, ActorWeights]
+) -> tuple[dict[str, float], dict[str, Any]]:
+    """The evaluation during training: ``eval/<agent>/success_rate`` (and its interval)
+    of each agent learned against the scripted others, ``cfg.eval_every_episodes`` seeded
+    episodes per side; also the raw results."""
+    if not cfg.eval_every:
+        return {}, {}
+    results = evaluate(
+        cfg.env, cfg.env_config, problem.mapping, weights, cfg.eval_every_episodes, cfg.seed
+    )
+    row = {}
+    for agent, r in results.items():
+        row[f"eval/{agent}/success_rate"] = r["success_rate"]
+        row[f"eval/{agent}/ci95_low"], row[f"eval/{agent}/ci95_high"] = r["ci95"]
+        row[f"eval/{agent}/return"] = r["return_mean"]
+    return row, results
+
+
 def write_summary(
     cfg: TrainConfig,
     problem: Problem,

@@ -8,6 +8,7 @@ the field on an unknown key, a wrong type or a value out of range.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ RATIO_MODES = ("ratio", "difference")
 OWN_MODES = ("all", "effective")
 CRITICS = ("central", "local")
 LR_SCHEDULES = ("constant", "linear")
+PFSP_MODES = ("hard", "variance", "uniform")
 
 
 class ConfigError(ValueError):
@@ -80,6 +82,43 @@ class SelectorConfig:
         _in_unit("selector.aux_top_fraction", self.aux_top_fraction)
         _non_negative("selector.share_ratio", self.share_ratio)
         _in_unit("selector.min_prob", self.min_prob)
+
+
+@dataclass
+class LeagueConfig:
+    """The self-play league (``learner/algo/league.py``): frozen snapshots of every policy,
+    opponents drawn from them (ML-Agents' ghost trainer, AlphaStar's PFSP) and Elo ratings.
+    Not in the paper, whose scenes always pit the newest policies against each other."""
+
+    enabled: bool = True  # off: every episode is the newest policies against each other
+    snapshot_every: int = 10  # updates between snapshots (ML-Agents' save_steps)
+    pool_size: int = 10  # snapshots kept per policy, oldest dropped first (ML-Agents' window)
+    # fraction of episodes of the newest policies against each other, every side learning
+    # (ML-Agents' play_against_latest_model_ratio); the others: one side learns
+    latest_ratio: float = 0.5
+    scripted_ratio: float = 0.0  # fraction of episodes against the env's scripted players
+    # how a snapshot opponent is drawn, x the learner's win rate against it (AlphaStar):
+    # "hard" (1 - x)^pfsp_power, "variance" x (1 - x), "uniform"
+    pfsp: str = "hard"
+    pfsp_power: float = 2.0
+    elo_k: float = 16.0  # Elo K-factor (ML-Agents: 1, chess: 16-32)
+    initial_rating: float = 1200.0  # Elo of a new latest or scripted player
+
+    def check(self) -> None:
+        for name in ("snapshot_every", "pool_size"):
+            _positive(f"league.{name}", getattr(self, name))
+        _in_unit("league.latest_ratio", self.latest_ratio)
+        _in_unit("league.scripted_ratio", self.scripted_ratio)
+        if self.latest_ratio + self.scripted_ratio > 1.0 + 1e-12:
+            raise ConfigError(
+                f"league.scripted_ratio: must be <= 1 - latest_ratio = "
+                f"{1.0 - self.latest_ratio:g}, got {self.scripted_ratio!r}"
+            )
+        _one_of("league.pfsp", self.pfsp, PFSP_MODES)
+        _positive("league.pfsp_power", self.pfsp_power)
+        _positive("league.elo_k", self.elo_k)
+        if not math.isfinite(self.initial_rating):
+            raise ConfigError(f"league.initial_rating: must be finite, got {self.initial_rating!r}")
 
 
 @dataclass
@@ -176,9 +215,15 @@ class TrainConfig:
     # player (an opponent pool); 0 is pure self-play, as in the paper
     scripted_opponents: float = 0.0
     eval_episodes: int = 200  # episodes per side against the scripted opponents at the end
+    # during training, every eval_every rounds (0: never): eval_every_episodes episodes per
+    # side against the scripted players, logged as eval/<agent>/success_rate (the curves
+    # that matter: against fixed opponents, not self-play returns)
+    eval_every: int = 20
+    eval_every_episodes: int = 50
     checkpoint_every: int = 10  # rounds between checkpoints (and one at the end)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     selector: SelectorConfig = field(default_factory=SelectorConfig)
+    league: LeagueConfig = field(default_factory=LeagueConfig)
     maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
 
@@ -193,9 +238,10 @@ class TrainConfig:
         _one_of("policy_mapping", self.policy_mapping, ("auto", "kind", "team_kind", "agent"))
         for name in ("scenes", "steps", "steps_per_round", "population"):
             _positive(name, getattr(self, name))
-        for name in ("max_policy_lag", "eval_episodes", "checkpoint_every", "seed"):
+        for name in ("max_policy_lag", "eval_episodes", "checkpoint_every", "seed", "eval_every"):
             _non_negative(name, getattr(self, name))
         _in_unit("scripted_opponents", self.scripted_opponents)
+        _positive("eval_every_episodes", self.eval_every_episodes)
         if self.scripted_opponents > 0 and self.algo == "maddpg":
             raise ConfigError(
                 "scripted_opponents: maddpg's critics need every agent's policy; use 0"
@@ -204,6 +250,17 @@ class TrainConfig:
             raise ConfigError(f"scripted_opponents: env {self.env!r} has no scripted players")
         self.ppo.check()
         self.selector.check()
+        self.league.check()
+        if self.league.enabled and self.scripted_opponents > 0:
+            raise ConfigError(
+                "scripted_opponents: with the league on, say league.scripted_ratio instead "
+                "(or league.enabled: false)"
+            )
+        if self.league.scripted_ratio > 0 and (self.algo == "maddpg" or ":" in self.env):
+            raise ConfigError(
+                "league.scripted_ratio: needs an env with scripted players and an "
+                "on-policy algorithm (mpo, ippo)"
+            )
         self.maddpg.check()
         self.runtime.check()
 
@@ -217,10 +274,13 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
     def with_algo_defaults(self) -> TrainConfig:
-        """``ippo`` is PPO with a local critic and no selector (the paper's baseline)."""
+        """``ippo`` is PPO with a local critic and no selector (the paper's baseline);
+        ``maddpg`` trains without the league."""
         if self.algo == "ippo":
             self.ppo.critic = "local"
             self.selector.enabled = False
+        if self.algo == "maddpg":
+            self.league.enabled = False  # its replay buffer is its pool of past opponents
         return self
 
 

@@ -66,6 +66,7 @@ class SceneRunner:
         self.scripted_opponents = scripted_opponents
         self._scripted_factory = scripted_factory
         self._scripted_players: dict[str, Callable] = {}
+        self._frozen_actors: dict[str, NumpyActor] = {}  # league snapshots in use
 
     def _draw_opponent(self, rng: np.random.Generator) -> dict[str, Callable]:
         """With probability ``scripted_opponents``, one agent (uniform) is scripted."""
@@ -82,25 +83,31 @@ class SceneRunner:
         self.actors = {pid: NumpyActor(w) for pid, w in weights.items() if pid in needed}
         self.version = version
 
-    def run_episode(self, scripted: dict[str, Callable] | None = None) -> Episode:
+    def run_episode(
+        self,
+        scripted: dict[str, Callable] | None = None,
+        frozen: dict[str, tuple[str, ActorWeights]] | None = None,
+    ) -> Episode:
         """Play one whole episode. Agents in ``scripted`` act through those callables
-        (``policy(obs) -> action``) and are recorded with policy id ``"scripted"``;
-        without ``scripted``, the opponent pool (``scripted_opponents``) may draw one."""
+        (``policy(obs) -> action``) and are recorded with policy id ``"scripted"``; agents
+        in ``frozen`` act with those weights and are recorded with the given player id
+        (a league snapshot such as ``"defender@v40"``), their log-probs kept. Without
+        either, the opponent pool (``scripted_opponents``) may draw a scripted agent."""
         env_seed, rng = episode_seeds(self.seed, self.scene_id, self.episode_index)
         self.episode_index += 1
-        if scripted is None:
+        if scripted is None and frozen is None:
             scripted = self._draw_opponent(rng)
+        scripted, frozen = scripted or {}, frozen or {}
         for policy in scripted.values():
             if hasattr(policy, "reset"):
                 policy.reset(seed=env_seed)
         obs, _ = self.env.reset(seed=env_seed)
-        groups: dict[str, list[str]] = {}
-        for agent in self.agents:
-            if agent not in scripted:
-                groups.setdefault(self.policy_of[agent], []).append(agent)
-        plan = [(self.actors[pid], members) for pid, members in groups.items()]
+        recorded_as = {
+            a: SCRIPTED if a in scripted else frozen[a][0] if a in frozen else self.policy_of[a]
+            for a in self.agents
+        }
+        plan = self._plan(scripted, frozen, recorded_as)
         zero_logp = {a: np.zeros(_logp_dim(self.env.action_space(a)), np.float32) for a in scripted}
-        deterministic = self.deterministic
         # per agent, one tuple per step: obs, action, logp, reward, terminated, truncated, success
         rec: dict[str, list[tuple]] = {a: [] for a in self.agents}
         last_obs: dict[str, np.ndarray] = {}
@@ -108,20 +115,7 @@ class SceneRunner:
         env = self.env
         while env.agents:
             live = env.agents
-            actions: dict = {}
-            logps: dict = {}
-            for actor, members in plan:
-                if len(members) == 1:
-                    agent = members[0]
-                    if agent in obs:
-                        act, logp = actor.act(obs[agent][None], rng, deterministic)
-                        actions[agent], logps[agent] = act[0], logp[0]
-                    continue
-                present = [a for a in members if a in obs]
-                if present:
-                    act, logp = actor.act(np.stack([obs[a] for a in present]), rng, deterministic)
-                    for i, agent in enumerate(present):
-                        actions[agent], logps[agent] = act[i], logp[i]
+            actions, logps = self._act(plan, obs, rng)
             for agent, policy in scripted.items():
                 if agent in obs:
                     actions[agent] = policy(obs[agent])
@@ -130,48 +124,88 @@ class SceneRunner:
             for agent in live:
                 info = infos.get(agent)
                 term, trunc = terms[agent], truncs[agent]
-                rec[agent].append(
-                    (
-                        obs[agent],
-                        actions[agent],
-                        logps[agent],
-                        rewards[agent],
-                        term,
-                        trunc,
-                        bool(info.get("success", False)) if info else False,
-                    )
-                )
+                success = bool(info.get("success", False)) if info else False
+                step = (obs[agent], actions[agent], logps[agent], rewards[agent], term, trunc)
+                rec[agent].append((*step, success))
                 if term or trunc:
                     last_obs[agent] = next_obs[agent]
                     outcome[agent] = str(info.get("outcome", "")) if info else ""
             obs = next_obs
-        trajectories = {}
-        for agent in self.agents:
-            o, a, lp, r, te, tr, su = zip(*rec[agent], strict=True) if rec[agent] else ((),) * 7
-            T = len(r)
-            trajectories[agent] = AgentTrajectory(
-                agent=agent,
-                policy_id=SCRIPTED if agent in scripted else self.policy_of[agent],
-                version=self.version,
-                obs=np.asarray(o, np.float32),
-                actions=np.asarray(a),
-                logp=np.asarray(lp, np.float32).reshape(T, -1),
-                rewards=np.asarray(r, np.float32),
-                terminated=np.asarray(te, bool),
-                truncated=np.asarray(tr, bool),
-                success=np.asarray(su, bool),
-                last_obs=np.asarray(last_obs[agent] if agent in last_obs else o[-1], np.float32),
-            )
+        trajectories = {
+            a: self._trajectory(a, recorded_as[a], rec[a], last_obs) for a in self.agents
+        }
         return Episode(self.scene_id, self.worker_id, trajectories, outcome)
 
+    def _plan(self, scripted, frozen, recorded_as) -> list[tuple[NumpyActor, list[str]]]:
+        """The actors of the episode and the agents each acts for (one call per step)."""
+        groups: dict[str, list[str]] = {}
+        for agent in self.agents:
+            if agent not in scripted:
+                groups.setdefault(recorded_as[agent], []).append(agent)
+        plan = []
+        for pid, members in groups.items():
+            if pid in self.actors:
+                actor = self.actors[pid]
+            else:  # a frozen player: its actor built once, kept while it is in use
+                if pid not in self._frozen_actors:
+                    self._frozen_actors[pid] = NumpyActor(frozen[members[0]][1])
+                actor = self._frozen_actors[pid]
+            plan.append((actor, members))
+        in_use = {pid for pid, _ in frozen.values()}
+        for pid in list(self._frozen_actors):
+            if pid not in in_use:
+                del self._frozen_actors[pid]
+        return plan
 
-def collect(runners: list[SceneRunner], min_steps: int) -> list[Episode]:
+    def _act(self, plan, obs, rng) -> tuple[dict, dict]:
+        """Actions and log-probs of the agents the actors play, one call per actor."""
+        actions: dict = {}
+        logps: dict = {}
+        for actor, members in plan:
+            if len(members) == 1:
+                agent = members[0]
+                if agent in obs:
+                    act, logp = actor.act(obs[agent][None], rng, self.deterministic)
+                    actions[agent], logps[agent] = act[0], logp[0]
+                continue
+            present = [a for a in members if a in obs]
+            if present:
+                act, logp = actor.act(np.stack([obs[a] for a in present]), rng, self.deterministic)
+                for i, agent in enumerate(present):
+                    actions[agent], logps[agent] = act[i], logp[i]
+        return actions, logps
+
+    def _trajectory(self, agent, policy_id, steps, last_obs) -> AgentTrajectory:
+        o, a, lp, r, te, tr, su = zip(*steps, strict=True) if steps else ((),) * 7
+        T = len(r)
+        return AgentTrajectory(
+            agent=agent,
+            policy_id=policy_id,
+            version=self.version,
+            obs=np.asarray(o, np.float32),
+            actions=np.asarray(a),
+            logp=np.asarray(lp, np.float32).reshape(T, -1),
+            rewards=np.asarray(r, np.float32),
+            terminated=np.asarray(te, bool),
+            truncated=np.asarray(tr, bool),
+            success=np.asarray(su, bool),
+            last_obs=np.asarray(last_obs[agent] if agent in last_obs else o[-1], np.float32),
+        )
+
+
+def collect(
+    runners: list[SceneRunner],
+    min_steps: int,
+    play: Callable[[SceneRunner], Episode] | None = None,
+) -> list[Episode]:
     """Complete episodes from ``runners`` in turn until they hold at least ``min_steps`` env
-    steps and every runner has played one: a round of the serial trainer."""
+    steps and every runner has played one: a round of the serial trainer. ``play(runner)``
+    plays one episode (default: ``runner.run_episode()``)."""
+    play = play or SceneRunner.run_episode
     episodes: list[Episode] = []
     steps = i = 0
     while steps < min_steps or i < len(runners):
-        episodes.append(runners[i % len(runners)].run_episode())
+        episodes.append(play(runners[i % len(runners)]))
         steps += episodes[-1].num_steps
         i += 1
     return episodes

@@ -21,6 +21,7 @@ from collections import Counter, deque
 from typing import Any
 
 from learner.algo.factory import Algorithm
+from learner.algo.schedule import BudgetSchedule
 from learner.contract.config import TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
@@ -69,6 +70,7 @@ class LearnerCore:
         self.failed_workers: dict[str, dict[str, Any]] = {}  # given up on: error, restarts
         self._started = time.monotonic()
         self._wall_before = 0.0
+        self.schedule = BudgetSchedule(cfg.steps)
         if state is not None:
             self._restore(state)
         self.publish()
@@ -232,7 +234,7 @@ class LearnerCore:
             return None
         steps = sum(ep.num_steps for ep in episodes)
         got = time.perf_counter()
-        progress = min(self.trained_env_steps / self.cfg.steps, 1.0)
+        progress = self.schedule.progress(self.trained_env_steps)
         ingest_only = self.cfg.runtime.ingest_only
         stats = {} if ingest_only else self.algo.update(episodes, progress)
         done = time.perf_counter()
@@ -320,6 +322,7 @@ class LearnerCore:
                     "wall": self.wall,
                 },
                 "episode_index": {w: s.next_index for w, s in self.workers.items()},
+                "schedule": self.schedule.state_dict(),
             }
 
     def checkpoint(self):
@@ -332,6 +335,8 @@ class LearnerCore:
         self.counts["trained"] = c["episodes"]
         self.rounds = c["rounds"]
         self._wall_before = self.wall = c["wall"]  # a checkpoint before the next round keeps it
+        steps, budget = self.trained_env_steps, self.cfg.steps
+        self.schedule = BudgetSchedule.from_state(state.get("schedule"), steps, budget)
         index = state.get("episode_index", {})
         if isinstance(index, dict):
             for worker_id, next_index in index.items():

@@ -1,0 +1,126 @@
+"""The league in the serial trainer on the USV duel: who is seated, what is trained on,
+what is borrowed, the pool and ratings, and resume = no stop with the league's state."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from learner.app.league_play import make_league, scene_sides
+from learner.app.serial import SerialTrainer
+from learner.contract.config import TrainConfig
+from learner.contract.mapping import PolicyMapping
+from learner.contract.problem import build_problem
+
+
+def _cfg(**over):
+    base = {
+        "env": "usv",
+        "scenes": 2,
+        "steps": 20_000,
+        "steps_per_round": 1_500,
+        "eval_episodes": 0,
+        "eval_every": 0,
+        "checkpoint_every": 1,
+        "seed": 5,
+        "ppo": {"hidden": 32, "epochs": 1, "minibatch_size": 512},
+        "league": {"snapshot_every": 1, "pool_size": 2, "latest_ratio": 0.0},
+    }
+    for key, value in over.items():
+        if isinstance(value, dict):
+            base[key] = {**base.get(key, {}), **value}
+        else:
+            base[key] = value
+    return TrainConfig.from_dict(base).with_algo_defaults()
+
+
+def test_sides_come_from_teams_or_agents_and_a_shared_policy_turns_the_league_off():
+    import envs
+    from tests.support.toy_env import WalkEnv
+
+    usv = envs.make("usv")
+    assert scene_sides(usv, PolicyMapping(usv, "kind"), 0) == [["attacker"], ["defender"]]
+    soccer = envs.make("soccer")
+    sides = scene_sides(soccer, PolicyMapping(soccer, "team_kind"), 0)
+    assert sorted(map(sorted, sides)) == [
+        ["blue_goalie", "blue_striker"],
+        ["red_goalie", "red_striker"],
+    ]
+    walk = WalkEnv()  # both walkers share the policy "walker": nothing to freeze apart
+    assert scene_sides(walk, PolicyMapping(walk, "kind"), 0) is None
+    cfg = TrainConfig.from_dict({"env": "tests.support.toy_env:WalkEnv"})
+    assert make_league(cfg, build_problem(cfg).mapping) is None
+    assert make_league(_cfg(algo="maddpg"), build_problem(_cfg()).mapping) is None
+
+
+def test_one_side_learns_against_a_snapshot_and_borrows_from_snapshots(tmp_path):
+    torch.set_num_threads(1)
+    trainer = SerialTrainer(_cfg(), tmp_path, progress=False)
+    first = trainer.train_round()  # the pool is empty: every side learns
+    assert first["league/attacker/pool_size"] == 1.0  # snapshot at version 1
+    episodes = trainer.collect_round()
+    for ep in episodes:
+        ids = sorted(t.policy_id for t in ep.trajectories.values())
+        # latest_ratio 0: exactly one side plays its newest weights, the other a snapshot
+        assert ids in (["attacker", "defender@v1"], ["attacker@v1", "defender"]), ids
+    rows = [trainer.train_round() for _ in range(4)]
+    assert rows[-1]["league/attacker/pool_size"] == 2.0  # bounded by pool_size
+    assert sorted(trainer.league.leagues[0].pool()["defender"]) == ["defender@v4", "defender@v5"]
+    # each learner met snapshots, won some, and its Elo moved off the start
+    assert rows[-1]["league/attacker/games_vs_pool"] > 0
+    assert rows[-1]["league/attacker@latest/elo"] != 1200.0
+    # MPO's selector borrows effective trajectories of same-kind snapshots
+    borrowed = sum(r.get("attacker/selector/borrowed_trajs", 0) for r in rows)
+    borrowed += sum(r.get("defender/selector/borrowed_trajs", 0) for r in rows)
+    assert borrowed > 0
+    # only learning trajectories are the policies' own
+    for r in rows:
+        own = r["attacker/selector/own_trajs"] + r["defender/selector/own_trajs"]
+        assert own == r["attacker/charts/episodes"] + r["defender/charts/episodes"]
+
+
+def test_resume_with_the_league_gives_the_same_next_update(tmp_path):
+    torch.set_num_threads(1)
+    straight = SerialTrainer(_cfg(), tmp_path / "a", progress=False)
+    for _ in range(3):
+        row_a = straight.train_round()
+    stopped = SerialTrainer(_cfg(), tmp_path / "b", progress=False)
+    for _ in range(2):
+        stopped.train_round()
+    stopped.checkpoint()
+    del stopped
+    resumed = SerialTrainer(_cfg(), tmp_path / "b", resume=True, progress=False)
+    assert resumed.league.leagues[0].pool() == {
+        "attacker": ["attacker@v1", "attacker@v2"],
+        "defender": ["defender@v1", "defender@v2"],
+    }
+    row_b = resumed.train_round()
+    for key, value in row_a.items():
+        if "seconds" in key or "SPS" in key or key == "time":
+            continue
+        assert row_b[key] == pytest.approx(value, rel=1e-5, abs=1e-7), key
+    assert straight.league.leagues[0].ratings() == pytest.approx(
+        resumed.league.leagues[0].ratings()
+    )
+
+
+def test_scripted_players_in_the_league_and_the_evaluation_curve(tmp_path):
+    torch.set_num_threads(1)
+    cfg = _cfg(
+        eval_every=1,
+        eval_every_episodes=4,
+        league={"latest_ratio": 0.0, "scripted_ratio": 1.0},
+    )
+    trainer = SerialTrainer(cfg, tmp_path, progress=False)
+    row = trainer.train_round()
+    assert (
+        row["charts/scripted_episodes"]
+        == row["attacker/charts/episodes"] + row["defender/charts/episodes"]
+    )
+    for agent in ("attacker", "defender"):
+        rate = row[f"eval/{agent}/success_rate"]
+        assert 0.0 <= row[f"eval/{agent}/ci95_low"] <= rate <= row[f"eval/{agent}/ci95_high"]
+    ratings = trainer.league.leagues[0].ratings()
+    assert ratings["scripted:defender"] != 1200.0  # the evaluation rated the fixed players
+    assert np.isfinite(list(ratings.values())).all()
