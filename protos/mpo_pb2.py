@@ -24,7 +24,7 @@ _sym_db = _symbol_database.Default()
 
 
 
-DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x10protos/mpo.proto\x12\x06mpo.v1\"4\n\x06Tensor\x12\r\n\x05\x64type\x18\x01 \x01(\t\x12\r\n\x05shape\x18\x02 \x03(\x03\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"\xdc\x02\n\x0f\x41gentTrajectory\x12\r\n\x05\x61gent\x18\x01 \x01(\t\x12\x11\n\tpolicy_id\x18\x02 \x01(\t\x12\x0f\n\x07version\x18\x03 \x01(\x03\x12\x1b\n\x03obs\x18\x04 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07\x61\x63tions\x18\x05 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1c\n\x04logp\x18\x06 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07rewards\x18\x07 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\"\n\nterminated\x18\x08 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12!\n\ttruncated\x18\t \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07success\x18\n \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12 \n\x08last_obs\x18\x0b \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x0f\n\x07outcome\x18\x0c \x01(\t\"\x89\x01\n\x07\x45pisode\x12\x10\n\x08scene_id\x18\x01 \x01(\x03\x12\x11\n\tworker_id\x18\x02 \x01(\t\x12\x13\n\x0bincarnation\x18\x03 \x01(\t\x12\x15\n\repisode_index\x18\x04 \x01(\x03\x12-\n\x0ctrajectories\x18\x05 \x03(\x0b\x32\x17.mpo.v1.AgentTrajectory\"@\n\x0bPushSummary\x12\x10\n\x08\x61\x63\x63\x65pted\x18\x01 \x01(\x03\x12\r\n\x05stale\x18\x02 \x01(\x03\x12\x10\n\x08overflow\x18\x03 \x01(\x03\"\xa0\x01\n\x0c\x41\x63torWeights\x12\x11\n\tpolicy_id\x18\x01 \x01(\t\x12\x0c\n\x04head\x18\x02 \x01(\t\x12\x30\n\x06\x61rrays\x18\x03 \x03(\x0b\x32 .mpo.v1.ActorWeights.ArraysEntry\x1a=\n\x0b\x41rraysEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\x1d\n\x05value\x18\x02 \x01(\x0b\x32\x0e.mpo.v1.Tensor:\x02\x38\x01\"c\n\x07Weights\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12$\n\x06\x61\x63tors\x18\x02 \x03(\x0b\x32\x14.mpo.v1.ActorWeights\x12\x0c\n\x04\x64one\x18\x03 \x01(\x08\x12\x13\n\x0b\x62uffer_full\x18\x04 \x01(\x08\"9\n\x0eWeightsRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0chave_version\x18\x02 \x01(\x03\"\x0f\n\rStatusRequest\"\xa1\x01\n\x0cWorkerStatus\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x10\n\x08\x65pisodes\x18\x02 \x01(\x03\x12\x1a\n\x12next_episode_index\x18\x03 \x01(\x03\x12\x10\n\x08restarts\x18\x04 \x01(\x03\x12\x1d\n\x15last_seen_seconds_ago\x18\x05 \x01(\x01\x12\x0e\n\x06\x66\x61iled\x18\x06 \x01(\t\x12\x0f\n\x07removed\x18\x07 \x01(\x08\"m\n\rRemovedWorker\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0clast_episode\x18\x02 \x01(\t\x12\x10\n\x08\x65pisodes\x18\x03 \x01(\x03\x12\x0e\n\x06pushed\x18\x04 \x01(\x03\x12\x11\n\tabandoned\x18\x05 \x01(\x03\";\n\tPlacement\x12\x0f\n\x07node_id\x18\x01 \x01(\t\x12\x10\n\x08hostname\x18\x02 \x01(\t\x12\x0b\n\x03pid\x18\x03 \x01(\x03\"\xcd\x07\n\x06Status\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12\x11\n\tenv_steps\x18\x02 \x01(\x03\x12\x19\n\x11trained_env_steps\x18\x03 \x01(\x03\x12\x0e\n\x06\x62udget\x18\x04 \x01(\x03\x12\x19\n\x11\x65pisodes_received\x18\x05 \x01(\x03\x12\x18\n\x10\x65pisodes_trained\x18\x06 \x01(\x03\x12\x16\n\x0e\x65pisodes_stale\x18\x07 \x01(\x03\x12\x19\n\x11\x65pisodes_rejected\x18\x08 \x01(\x03\x12\x19\n\x11\x65pisodes_buffered\x18\t \x01(\x03\x12\x15\n\repisodes_lost\x18\n \x01(\x03\x12@\n\x12rejected_by_reason\x18\x0b \x03(\x0b\x32$.mpo.v1.Status.RejectedByReasonEntry\x12\x18\n\x10steps_per_second\x18\x0c \x01(\x01\x12%\n\x07workers\x18\r \x03(\x0b\x32\x14.mpo.v1.WorkerStatus\x12\x0c\n\x04\x64one\x18\x0e \x01(\x08\x12\x0f\n\x07run_dir\x18\x0f \x01(\t\x12\x37\n\rpolicy_return\x18\x10 \x03(\x0b\x32 .mpo.v1.Status.PolicyReturnEntry\x12\x39\n\x0epolicy_success\x18\x11 \x03(\x0b\x32!.mpo.v1.Status.PolicySuccessEntry\x12\x17\n\x0fmean_policy_lag\x18\x12 \x01(\x01\x12\x15\n\rtarget_scenes\x18\x13 \x01(\x05\x12\x1a\n\x12\x65pisodes_abandoned\x18\x14 \x01(\x03\x12&\n\x07removed\x18\x15 \x03(\x0b\x32\x15.mpo.v1.RemovedWorker\x12\x30\n\tplacement\x18\x16 \x03(\x0b\x32\x1d.mpo.v1.Status.PlacementEntry\x12\x1a\n\x12\x65pisodes_duplicate\x18\x17 \x01(\x03\x12\x19\n\x11\x65pisodes_overflow\x18\x18 \x01(\x03\x1a\x37\n\x15RejectedByReasonEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x03:\x02\x38\x01\x1a\x33\n\x11PolicyReturnEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a\x34\n\x12PolicySuccessEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a\x43\n\x0ePlacementEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12 \n\x05value\x18\x02 \x01(\x0b\x32\x11.mpo.v1.Placement:\x02\x38\x01\"\x1e\n\x0cScaleRequest\x12\x0e\n\x06scenes\x18\x01 \x01(\x05\"#\n\nScaleReply\x12\x15\n\rtarget_scenes\x18\x01 \x01(\x05\"\x13\n\x11\x43heckpointRequest\"0\n\x0f\x43heckpointReply\x12\x0c\n\x04path\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\x03\x32\xa6\x02\n\x07Learner\x12\x36\n\x0cPushEpisodes\x12\x0f.mpo.v1.Episode\x1a\x13.mpo.v1.PushSummary(\x01\x12:\n\rStreamWeights\x12\x16.mpo.v1.WeightsRequest\x1a\x0f.mpo.v1.Weights0\x01\x12\x32\n\tGetStatus\x12\x15.mpo.v1.StatusRequest\x1a\x0e.mpo.v1.Status\x12\x31\n\x05Scale\x12\x14.mpo.v1.ScaleRequest\x1a\x12.mpo.v1.ScaleReply\x12@\n\nCheckpoint\x12\x19.mpo.v1.CheckpointRequest\x1a\x17.mpo.v1.CheckpointReplyb\x06proto3')
+DESCRIPTOR = _descriptor_pool.Default().AddSerializedFile(b'\n\x10protos/mpo.proto\x12\x06mpo.v1\"4\n\x06Tensor\x12\r\n\x05\x64type\x18\x01 \x01(\t\x12\r\n\x05shape\x18\x02 \x03(\x03\x12\x0c\n\x04\x64\x61ta\x18\x03 \x01(\x0c\"\xdc\x02\n\x0f\x41gentTrajectory\x12\r\n\x05\x61gent\x18\x01 \x01(\t\x12\x11\n\tpolicy_id\x18\x02 \x01(\t\x12\x0f\n\x07version\x18\x03 \x01(\x03\x12\x1b\n\x03obs\x18\x04 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07\x61\x63tions\x18\x05 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1c\n\x04logp\x18\x06 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07rewards\x18\x07 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\"\n\nterminated\x18\x08 \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12!\n\ttruncated\x18\t \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x1f\n\x07success\x18\n \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12 \n\x08last_obs\x18\x0b \x01(\x0b\x32\x0e.mpo.v1.Tensor\x12\x0f\n\x07outcome\x18\x0c \x01(\t\"\x89\x01\n\x07\x45pisode\x12\x10\n\x08scene_id\x18\x01 \x01(\x03\x12\x11\n\tworker_id\x18\x02 \x01(\t\x12\x13\n\x0bincarnation\x18\x03 \x01(\t\x12\x15\n\repisode_index\x18\x04 \x01(\x03\x12-\n\x0ctrajectories\x18\x05 \x03(\x0b\x32\x17.mpo.v1.AgentTrajectory\"@\n\x0bPushSummary\x12\x10\n\x08\x61\x63\x63\x65pted\x18\x01 \x01(\x03\x12\r\n\x05stale\x18\x02 \x01(\x03\x12\x10\n\x08overflow\x18\x03 \x01(\x03\"\xa0\x01\n\x0c\x41\x63torWeights\x12\x11\n\tpolicy_id\x18\x01 \x01(\t\x12\x0c\n\x04head\x18\x02 \x01(\t\x12\x30\n\x06\x61rrays\x18\x03 \x03(\x0b\x32 .mpo.v1.ActorWeights.ArraysEntry\x1a=\n\x0b\x41rraysEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\x1d\n\x05value\x18\x02 \x01(\x0b\x32\x0e.mpo.v1.Tensor:\x02\x38\x01\"\x80\x01\n\x07Weights\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12$\n\x06\x61\x63tors\x18\x02 \x03(\x0b\x32\x14.mpo.v1.ActorWeights\x12\x0c\n\x04\x64one\x18\x03 \x01(\x08\x12\x13\n\x0b\x62uffer_full\x18\x04 \x01(\x08\x12\x1b\n\x04plan\x18\x05 \x03(\x0b\x32\r.mpo.v1.Seats\"^\n\x05Seats\x12\'\n\x05seats\x18\x01 \x03(\x0b\x32\x18.mpo.v1.Seats.SeatsEntry\x1a,\n\nSeatsEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\t:\x02\x38\x01\"9\n\x0eWeightsRequest\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0chave_version\x18\x02 \x01(\x03\"\x0f\n\rStatusRequest\"\xa1\x01\n\x0cWorkerStatus\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x10\n\x08\x65pisodes\x18\x02 \x01(\x03\x12\x1a\n\x12next_episode_index\x18\x03 \x01(\x03\x12\x10\n\x08restarts\x18\x04 \x01(\x03\x12\x1d\n\x15last_seen_seconds_ago\x18\x05 \x01(\x01\x12\x0e\n\x06\x66\x61iled\x18\x06 \x01(\t\x12\x0f\n\x07removed\x18\x07 \x01(\x08\"m\n\rRemovedWorker\x12\x11\n\tworker_id\x18\x01 \x01(\t\x12\x14\n\x0clast_episode\x18\x02 \x01(\t\x12\x10\n\x08\x65pisodes\x18\x03 \x01(\x03\x12\x0e\n\x06pushed\x18\x04 \x01(\x03\x12\x11\n\tabandoned\x18\x05 \x01(\x03\";\n\tPlacement\x12\x0f\n\x07node_id\x18\x01 \x01(\t\x12\x10\n\x08hostname\x18\x02 \x01(\t\x12\x0b\n\x03pid\x18\x03 \x01(\x03\"\xab\x08\n\x06Status\x12\x0f\n\x07version\x18\x01 \x01(\x03\x12\x11\n\tenv_steps\x18\x02 \x01(\x03\x12\x19\n\x11trained_env_steps\x18\x03 \x01(\x03\x12\x0e\n\x06\x62udget\x18\x04 \x01(\x03\x12\x19\n\x11\x65pisodes_received\x18\x05 \x01(\x03\x12\x18\n\x10\x65pisodes_trained\x18\x06 \x01(\x03\x12\x16\n\x0e\x65pisodes_stale\x18\x07 \x01(\x03\x12\x19\n\x11\x65pisodes_rejected\x18\x08 \x01(\x03\x12\x19\n\x11\x65pisodes_buffered\x18\t \x01(\x03\x12\x15\n\repisodes_lost\x18\n \x01(\x03\x12@\n\x12rejected_by_reason\x18\x0b \x03(\x0b\x32$.mpo.v1.Status.RejectedByReasonEntry\x12\x18\n\x10steps_per_second\x18\x0c \x01(\x01\x12%\n\x07workers\x18\r \x03(\x0b\x32\x14.mpo.v1.WorkerStatus\x12\x0c\n\x04\x64one\x18\x0e \x01(\x08\x12\x0f\n\x07run_dir\x18\x0f \x01(\t\x12\x37\n\rpolicy_return\x18\x10 \x03(\x0b\x32 .mpo.v1.Status.PolicyReturnEntry\x12\x39\n\x0epolicy_success\x18\x11 \x03(\x0b\x32!.mpo.v1.Status.PolicySuccessEntry\x12\x17\n\x0fmean_policy_lag\x18\x12 \x01(\x01\x12\x15\n\rtarget_scenes\x18\x13 \x01(\x05\x12\x1a\n\x12\x65pisodes_abandoned\x18\x14 \x01(\x03\x12&\n\x07removed\x18\x15 \x03(\x0b\x32\x15.mpo.v1.RemovedWorker\x12\x30\n\tplacement\x18\x16 \x03(\x0b\x32\x1d.mpo.v1.Status.PlacementEntry\x12\x1a\n\x12\x65pisodes_duplicate\x18\x17 \x01(\x03\x12\x19\n\x11\x65pisodes_overflow\x18\x18 \x01(\x03\x12,\n\x07ratings\x18\x19 \x03(\x0b\x32\x1b.mpo.v1.Status.RatingsEntry\x1a\x37\n\x15RejectedByReasonEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x03:\x02\x38\x01\x1a\x33\n\x11PolicyReturnEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a\x34\n\x12PolicySuccessEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\x1a\x43\n\x0ePlacementEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12 \n\x05value\x18\x02 \x01(\x0b\x32\x11.mpo.v1.Placement:\x02\x38\x01\x1a.\n\x0cRatingsEntry\x12\x0b\n\x03key\x18\x01 \x01(\t\x12\r\n\x05value\x18\x02 \x01(\x01:\x02\x38\x01\"\x1e\n\x0cScaleRequest\x12\x0e\n\x06scenes\x18\x01 \x01(\x05\"#\n\nScaleReply\x12\x15\n\rtarget_scenes\x18\x01 \x01(\x05\"\x13\n\x11\x43heckpointRequest\"0\n\x0f\x43heckpointReply\x12\x0c\n\x04path\x18\x01 \x01(\t\x12\x0f\n\x07version\x18\x02 \x01(\x03\x32\xa6\x02\n\x07Learner\x12\x36\n\x0cPushEpisodes\x12\x0f.mpo.v1.Episode\x1a\x13.mpo.v1.PushSummary(\x01\x12:\n\rStreamWeights\x12\x16.mpo.v1.WeightsRequest\x1a\x0f.mpo.v1.Weights0\x01\x12\x32\n\tGetStatus\x12\x15.mpo.v1.StatusRequest\x1a\x0e.mpo.v1.Status\x12\x31\n\x05Scale\x12\x14.mpo.v1.ScaleRequest\x1a\x12.mpo.v1.ScaleReply\x12@\n\nCheckpoint\x12\x19.mpo.v1.CheckpointRequest\x1a\x17.mpo.v1.CheckpointReplyb\x06proto3')
 
 _globals = globals()
 _builder.BuildMessageAndEnumDescriptors(DESCRIPTOR, _globals)
@@ -33,6 +33,8 @@ if not _descriptor._USE_C_DESCRIPTORS:
   DESCRIPTOR._loaded_options = None
   _globals['_ACTORWEIGHTS_ARRAYSENTRY']._loaded_options = None
   _globals['_ACTORWEIGHTS_ARRAYSENTRY']._serialized_options = b'8\001'
+  _globals['_SEATS_SEATSENTRY']._loaded_options = None
+  _globals['_SEATS_SEATSENTRY']._serialized_options = b'8\001'
   _globals['_STATUS_REJECTEDBYREASONENTRY']._loaded_options = None
   _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_options = b'8\001'
   _globals['_STATUS_POLICYRETURNENTRY']._loaded_options = None
@@ -41,6 +43,8 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_options = b'8\001'
   _globals['_STATUS_PLACEMENTENTRY']._loaded_options = None
   _globals['_STATUS_PLACEMENTENTRY']._serialized_options = b'8\001'
+  _globals['_STATUS_RATINGSENTRY']._loaded_options = None
+  _globals['_STATUS_RATINGSENTRY']._serialized_options = b'8\001'
   _globals['_TENSOR']._serialized_start=28
   _globals['_TENSOR']._serialized_end=80
   _globals['_AGENTTRAJECTORY']._serialized_start=83
@@ -53,36 +57,42 @@ if not _descriptor._USE_C_DESCRIPTORS:
   _globals['_ACTORWEIGHTS']._serialized_end=800
   _globals['_ACTORWEIGHTS_ARRAYSENTRY']._serialized_start=739
   _globals['_ACTORWEIGHTS_ARRAYSENTRY']._serialized_end=800
-  _globals['_WEIGHTS']._serialized_start=802
-  _globals['_WEIGHTS']._serialized_end=901
-  _globals['_WEIGHTSREQUEST']._serialized_start=903
-  _globals['_WEIGHTSREQUEST']._serialized_end=960
-  _globals['_STATUSREQUEST']._serialized_start=962
-  _globals['_STATUSREQUEST']._serialized_end=977
-  _globals['_WORKERSTATUS']._serialized_start=980
-  _globals['_WORKERSTATUS']._serialized_end=1141
-  _globals['_REMOVEDWORKER']._serialized_start=1143
-  _globals['_REMOVEDWORKER']._serialized_end=1252
-  _globals['_PLACEMENT']._serialized_start=1254
-  _globals['_PLACEMENT']._serialized_end=1313
-  _globals['_STATUS']._serialized_start=1316
-  _globals['_STATUS']._serialized_end=2289
-  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_start=2058
-  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_end=2113
-  _globals['_STATUS_POLICYRETURNENTRY']._serialized_start=2115
-  _globals['_STATUS_POLICYRETURNENTRY']._serialized_end=2166
-  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_start=2168
-  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_end=2220
-  _globals['_STATUS_PLACEMENTENTRY']._serialized_start=2222
-  _globals['_STATUS_PLACEMENTENTRY']._serialized_end=2289
-  _globals['_SCALEREQUEST']._serialized_start=2291
-  _globals['_SCALEREQUEST']._serialized_end=2321
-  _globals['_SCALEREPLY']._serialized_start=2323
-  _globals['_SCALEREPLY']._serialized_end=2358
-  _globals['_CHECKPOINTREQUEST']._serialized_start=2360
-  _globals['_CHECKPOINTREQUEST']._serialized_end=2379
-  _globals['_CHECKPOINTREPLY']._serialized_start=2381
-  _globals['_CHECKPOINTREPLY']._serialized_end=2429
-  _globals['_LEARNER']._serialized_start=2432
-  _globals['_LEARNER']._serialized_end=2726
+  _globals['_WEIGHTS']._serialized_start=803
+  _globals['_WEIGHTS']._serialized_end=931
+  _globals['_SEATS']._serialized_start=933
+  _globals['_SEATS']._serialized_end=1027
+  _globals['_SEATS_SEATSENTRY']._serialized_start=983
+  _globals['_SEATS_SEATSENTRY']._serialized_end=1027
+  _globals['_WEIGHTSREQUEST']._serialized_start=1029
+  _globals['_WEIGHTSREQUEST']._serialized_end=1086
+  _globals['_STATUSREQUEST']._serialized_start=1088
+  _globals['_STATUSREQUEST']._serialized_end=1103
+  _globals['_WORKERSTATUS']._serialized_start=1106
+  _globals['_WORKERSTATUS']._serialized_end=1267
+  _globals['_REMOVEDWORKER']._serialized_start=1269
+  _globals['_REMOVEDWORKER']._serialized_end=1378
+  _globals['_PLACEMENT']._serialized_start=1380
+  _globals['_PLACEMENT']._serialized_end=1439
+  _globals['_STATUS']._serialized_start=1442
+  _globals['_STATUS']._serialized_end=2509
+  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_start=2230
+  _globals['_STATUS_REJECTEDBYREASONENTRY']._serialized_end=2285
+  _globals['_STATUS_POLICYRETURNENTRY']._serialized_start=2287
+  _globals['_STATUS_POLICYRETURNENTRY']._serialized_end=2338
+  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_start=2340
+  _globals['_STATUS_POLICYSUCCESSENTRY']._serialized_end=2392
+  _globals['_STATUS_PLACEMENTENTRY']._serialized_start=2394
+  _globals['_STATUS_PLACEMENTENTRY']._serialized_end=2461
+  _globals['_STATUS_RATINGSENTRY']._serialized_start=2463
+  _globals['_STATUS_RATINGSENTRY']._serialized_end=2509
+  _globals['_SCALEREQUEST']._serialized_start=2511
+  _globals['_SCALEREQUEST']._serialized_end=2541
+  _globals['_SCALEREPLY']._serialized_start=2543
+  _globals['_SCALEREPLY']._serialized_end=2578
+  _globals['_CHECKPOINTREQUEST']._serialized_start=2580
+  _globals['_CHECKPOINTREQUEST']._serialized_end=2599
+  _globals['_CHECKPOINTREPLY']._serialized_start=2601
+  _globals['_CHECKPOINTREPLY']._serialized_end=2649
+  _globals['_LEARNER']._serialized_start=2652
+  _globals['_LEARNER']._serialized_end=2946
 # @@protoc_insertion_point(module_scope)

@@ -86,16 +86,31 @@ class ActorWeights(_message.Message):
     def __init__(self, policy_id: _Optional[str] = ..., head: _Optional[str] = ..., arrays: _Optional[_Mapping[str, Tensor]] = ...) -> None: ...
 
 class Weights(_message.Message):
-    __slots__ = ("version", "actors", "done", "buffer_full")
+    __slots__ = ("version", "actors", "done", "buffer_full", "plan")
     VERSION_FIELD_NUMBER: _ClassVar[int]
     ACTORS_FIELD_NUMBER: _ClassVar[int]
     DONE_FIELD_NUMBER: _ClassVar[int]
     BUFFER_FULL_FIELD_NUMBER: _ClassVar[int]
+    PLAN_FIELD_NUMBER: _ClassVar[int]
     version: int
     actors: _containers.RepeatedCompositeFieldContainer[ActorWeights]
     done: bool
     buffer_full: bool
-    def __init__(self, version: _Optional[int] = ..., actors: _Optional[_Iterable[_Union[ActorWeights, _Mapping]]] = ..., done: _Optional[bool] = ..., buffer_full: _Optional[bool] = ...) -> None: ...
+    plan: _containers.RepeatedCompositeFieldContainer[Seats]
+    def __init__(self, version: _Optional[int] = ..., actors: _Optional[_Iterable[_Union[ActorWeights, _Mapping]]] = ..., done: _Optional[bool] = ..., buffer_full: _Optional[bool] = ..., plan: _Optional[_Iterable[_Union[Seats, _Mapping]]] = ...) -> None: ...
+
+class Seats(_message.Message):
+    __slots__ = ("seats",)
+    class SeatsEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: str
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[str] = ...) -> None: ...
+    SEATS_FIELD_NUMBER: _ClassVar[int]
+    seats: _containers.ScalarMap[str, str]
+    def __init__(self, seats: _Optional[_Mapping[str, str]] = ...) -> None: ...
 
 class WeightsRequest(_message.Message):
     __slots__ = ("worker_id", "have_version")
@@ -152,7 +167,7 @@ class Placement(_message.Message):
     def __init__(self, node_id: _Optional[str] = ..., hostname: _Optional[str] = ..., pid: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes", "episodes_abandoned", "removed", "placement", "episodes_duplicate", "episodes_overflow")
+    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes", "episodes_abandoned", "removed", "placement", "episodes_duplicate", "episodes_overflow", "ratings")
     class RejectedByReasonEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -181,6 +196,13 @@ class Status(_message.Message):
         key: str
         value: Placement
         def __init__(self, key: _Optional[str] = ..., value: _Optional[_Union[Placement, _Mapping]] = ...) -> None: ...
+    class RatingsEntry(_message.Message):
+        __slots__ = ("key", "value")
+        KEY_FIELD_NUMBER: _ClassVar[int]
+        VALUE_FIELD_NUMBER: _ClassVar[int]
+        key: str
+        value: float
+        def __init__(self, key: _Optional[str] = ..., value: _Optional[float] = ...) -> None: ...
     VERSION_FIELD_NUMBER: _ClassVar[int]
     ENV_STEPS_FIELD_NUMBER: _ClassVar[int]
     TRAINED_ENV_STEPS_FIELD_NUMBER: _ClassVar[int]
@@ -205,6 +227,7 @@ class Status(_message.Message):
     PLACEMENT_FIELD_NUMBER: _ClassVar[int]
     EPISODES_DUPLICATE_FIELD_NUMBER: _ClassVar[int]
     EPISODES_OVERFLOW_FIELD_NUMBER: _ClassVar[int]
+    RATINGS_FIELD_NUMBER: _ClassVar[int]
     version: int
     env_steps: int
     trained_env_steps: int
@@ -229,7 +252,8 @@ class Status(_message.Message):
     placement: _containers.MessageMap[str, Placement]
     episodes_duplicate: int
     episodes_overflow: int
-    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ..., episodes_abandoned: _Optional[int] = ..., removed: _Optional[_Iterable[_Union[RemovedWorker, _Mapping]]] = ..., placement: _Optional[_Mapping[str, Placement]] = ..., episodes_duplicate: _Optional[int] = ..., episodes_overflow: _Optional[int] = ...) -> None: ...
+    ratings: _containers.ScalarMap[str, float]
+    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ..., episodes_abandoned: _Optional[int] = ..., removed: _Optional[_Iterable[_Union[RemovedWorker, _Mapping]]] = ..., placement: _Optional[_Mapping[str, Placement]] = ..., episodes_duplicate: _Optional[int] = ..., episodes_overflow: _Optional[int] = ..., ratings: _Optional[_Mapping[str, float]] = ...) -> None: ...
 
 class ScaleRequest(_message.Message):
     __slots__ = ("scenes",)

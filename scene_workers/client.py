@@ -33,7 +33,8 @@ import grpc
 from learner.contract.client import LearnerClient
 from learner.contract.mapping import PolicyMapping
 from learner.contract.runner import SceneRunner
-from learner.contract.wire import decode_weights, encode_episode
+from learner.contract.seating import Seating
+from learner.contract.wire import decode_plan, decode_weights, encode_episode
 
 log = logging.getLogger(__name__)
 RETRYABLE = (
@@ -72,6 +73,7 @@ class SceneClient:
         ack_every: int = 64,
         ack_seconds: float = 2.0,
         connect_timeout: float = 120.0,
+        seating: Seating | None = None,
         **runner_kwargs: Any,
     ):
         self.worker_id = worker_id or f"scene-{scene_id}"
@@ -79,6 +81,9 @@ class SceneClient:
             env, mapping, scene_id, seed, worker_id=self.worker_id, **runner_kwargs
         )
         self.client = LearnerClient(address, token, tls_ca)
+        self.seating = seating  # the league's seats (weights' plan) -> run_episode's kwargs
+        self.plan: list[dict[str, str]] = []
+        self.snapshots: dict[str, Any] = {}  # league snapshots the plan names, by player id
         self.incarnation = uuid.uuid4().hex
         self.stop_event = threading.Event()
         self.done = threading.Event()
@@ -274,7 +279,20 @@ class SceneClient:
             msg, self._pending = self._pending, None
         if msg is not None and msg.version != self.runner.version:
             version, weights, _ = decode_weights(msg)
+            self.snapshots = {p: w for p, w in weights.items() if "@" in p}
+            self.plan = decode_plan(msg)
             self.runner.set_weights(weights, version)
+
+    def _episode_kwargs(self) -> dict[str, Any]:
+        """The league's seats for the next episode (``{}``: no league, all newest)."""
+        if not self.plan or self.seating is None:
+            return {}
+        seats = self.plan[self.runner.episode_index % len(self.plan)]
+        try:
+            return self.seating.kwargs(seats, self.runner.scene_id, self.snapshots)
+        except KeyError as err:  # a seat this scene cannot play: all newest instead
+            log.warning("%s: league seats %s: %s", self.worker_id, seats, err)
+            return {}
 
     def run(self) -> dict[str, Any]:
         """Play and push episodes until the learner says the run is done, or ``stop()``."""
@@ -293,7 +311,7 @@ class SceneClient:
                 self._wait_if_paused()
                 self._apply_weights()
                 index = self.runner.episode_index
-                ep = self.runner.run_episode()
+                ep = self.runner.run_episode(**self._episode_kwargs())
                 self.stats["episodes"] += 1
                 self.stats["env_steps"] += ep.num_steps
                 self._put(encode_episode(ep, self.incarnation, index))

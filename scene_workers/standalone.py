@@ -30,7 +30,8 @@ import grpc
 import envs
 from learner.contract.client import LearnerClient
 from learner.contract.config import TrainConfig
-from learner.contract.problem import build_problem, opponent_pool
+from learner.contract.problem import build_problem, opponent_pool, scripted_factory
+from learner.contract.seating import Seating
 from learner.contract.wire import decode_weights
 from scene_workers.client import SceneClient
 from scene_workers.handshake import LearnerRefused, first_weights, fit_mapping
@@ -67,8 +68,17 @@ def make_scene_client(
         tls_ca,
         worker_id=worker_id,
         connect_timeout=connect_timeout,
+        seating=league_seating(cfg, env, problem.mapping),
         **opponent_pool(cfg),
     )
+
+
+def league_seating(cfg: TrainConfig, env, mapping) -> Seating | None:
+    """How this scene plays the league's seats, or None when the run has no league."""
+    if not cfg.league.enabled or cfg.algo == "maddpg":
+        return None
+    factory = scripted_factory(cfg) if cfg.league.scripted_ratio > 0 else None
+    return Seating(list(env.possible_agents), mapping, factory)
 
 
 # -- the handshake -------------------------------------------------------------

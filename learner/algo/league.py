@@ -37,18 +37,15 @@ from typing import Any
 
 import numpy as np
 
-from learner.algo.ratings import (
-    elo_expected,
-    elo_update,
-    inverse_cdf,
+from learner.algo.ratings import elo_expected, elo_update, inverse_cdf, pfsp_weights
+from learner.contract.config import LeagueConfig
+from learner.contract.players import (
     latest_id,
     parse_or_key_error,
     parse_player,
-    pfsp_weights,
     scripted_id,
     snapshot_id,
 )
-from learner.contract.config import LeagueConfig
 
 STATE_FORMAT = 1
 

@@ -171,8 +171,12 @@ class PPOAlgorithm:
                 loss = pg_loss + cfg.vf_coef * v_loss - cfg.ent_coef * ent
                 optim.zero_grad(set_to_none=True)
                 loss.backward()
-                params = [p for g in optim.param_groups for p in g["params"]]
-                torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+                if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
+                    torch.nn.utils.clip_grad_norm_(actor.parameters(), cfg.max_grad_norm)
+                    torch.nn.utils.clip_grad_norm_(critic.parameters(), cfg.max_grad_norm)
+                else:
+                    params = [p for g in optim.param_groups for p in g["params"]]
+                    torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
                 optim.step()
                 for key, value in (
                     ("policy_loss", pg_loss),

@@ -1,9 +1,7 @@
 """The numbers of a self-play league: Elo ratings (as in ML-Agents' GhostController),
 AlphaStar's prioritised fictitious self-play weights, and the ids of players.
 
-A *player* is something with a rating: ``"<pid>@latest"`` (the newest weights of policy
-``pid``), a frozen snapshot ``"<pid>@v<n>"`` (taken after update ``n``), or the env's
-scripted player in that policy's seat, ``"scripted:<pid>"``. Plain Python and numpy.
+Players are named by ``learner.contract.players``. Plain Python and numpy.
 """
 
 from __future__ import annotations
@@ -82,43 +80,6 @@ def pfsp_weights(
     return np.array(w) / total
 
 
-def latest_id(pid: str) -> str:
-    """Player id of policy ``pid``'s newest weights, e.g. ``"attacker@latest"``."""
-    return f"{pid}@latest"
-
-
-def snapshot_id(pid: str, version: int) -> str:
-    """Player id of the snapshot of ``pid`` taken at update ``version``: ``"pid@v<n>"``."""
-    return f"{pid}@v{version}"
-
-
-def scripted_id(pid: str) -> str:
-    """Player id of the env's scripted player in ``pid``'s seat: ``"scripted:<pid>"``."""
-    return f"scripted:{pid}"
-
-
-def parse_player(player: str) -> tuple[str, str, int | None]:
-    """Split a player id into ``(kind, pid, version)``.
-
-    Returns:
-        ``("latest", pid, None)``, ``("snapshot", pid, version)`` or
-        ``("scripted", pid, None)``.
-
-    Raises:
-        ValueError: ``player`` is none of the three forms.
-    """
-    if player.startswith("scripted:"):
-        return "scripted", player.removeprefix("scripted:"), None
-    pid, sep, tag = player.rpartition("@")
-    if sep and pid and tag == "latest":
-        return "latest", pid, None
-    if sep and pid and tag.startswith("v") and tag[1:].isdigit():
-        return "snapshot", pid, int(tag[1:])
-    raise ValueError(
-        f"player id {player!r}: expected '<pid>@latest', '<pid>@v<n>' or 'scripted:<pid>'"
-    )
-
-
 def inverse_cdf(probs: np.ndarray, u: float) -> int:
     """The index i with cumsum(probs)[i - 1] <= u < cumsum(probs)[i], for u in [0, 1):
     with u uniform, i is distributed as ``probs`` (what ``rng.choice`` does, without its
@@ -129,11 +90,3 @@ def inverse_cdf(probs: np.ndarray, u: float) -> int:
         if u < total:
             return i
     return len(probs) - 1  # u within rounding of 1
-
-
-def parse_or_key_error(player: str) -> tuple[str, str, int | None]:
-    """``parse_player`` that raises KeyError, as a lookup of a malformed id should."""
-    try:
-        return parse_player(player)
-    except ValueError as err:
-        raise KeyError(str(err)) from None

@@ -4,14 +4,16 @@ start, scaling, failures and shutdown (``Job``), driven by ``learner.app.distrib
 from __future__ import annotations
 
 import secrets
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import ray
 
-from learner.app.summary import progress_bar, progress_text
+from learner.app.summary import periodic_eval, progress_bar, progress_text
 from learner.contract.config import TrainConfig
+from learner.contract.problem import build_problem
 from learner.service.actor import LearnerActor
 from learner.service.autoscale import Autoscaler
 from learner.service.rundir import atomic_write_bytes
@@ -75,6 +77,8 @@ class Job:
         self.failed: dict[str, dict[str, Any]] = {}  # workers Ray gave up on: error, restarts
         self._pings: dict[int, Any] = {}  # scene id -> a pending stats() call, to see it die
         self._placing: dict[str, Any] = {}  # worker id -> its where() reply, until it comes
+        self._evaluation: threading.Thread | None = None
+        self._next_eval = cfg.eval_every  # the weights version of the next evaluation
         self.autoscaler = None
         if rt.autoscale_max:
             self.autoscaler = Autoscaler(
@@ -206,6 +210,7 @@ class Job:
                 )
                 if s["done"]:
                     return s
+                self.evaluate_now(s["version"])
                 self.check_workers()
                 if s["target_scenes"] != len(self.workers):
                     self.scale(s["target_scenes"])
@@ -216,6 +221,29 @@ class Job:
                 time.sleep(self.cfg.runtime.status_interval)
         finally:
             bar.close()
+
+    def evaluate_now(self, version: int) -> None:
+        """Every ``eval_every`` versions: the newest actors against the scripted players,
+        in a thread of the driver (off the learner's update), sent to the learner for the
+        next metrics row and the league's ratings."""
+        if not self.cfg.eval_every or version < self._next_eval:
+            return
+        if self._evaluation is not None and self._evaluation.is_alive():
+            return
+        self._next_eval = version + self.cfg.eval_every
+        weights_version, weights = ray.get(self.learner.actor_weights.remote())
+        problem = build_problem(self.cfg)
+
+        def run() -> None:
+            row, results = periodic_eval(self.cfg, problem, weights)
+            row["eval/weights_version"] = weights_version
+            try:
+                ray.get(self.learner.log_evaluation.remote(row, results))
+            except ray.exceptions.RayError:
+                pass  # the learner is gone (end of run or a crash): nothing to log to
+
+        self._evaluation = threading.Thread(target=run, daemon=True, name="evaluation")
+        self._evaluation.start()
 
     def shutdown(self) -> dict[str, Any]:
         """Let every worker push what it holds, then stop the learner."""

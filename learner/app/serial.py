@@ -16,7 +16,6 @@ import torch
 import envs
 from learner.algo.factory import make_algorithm
 from learner.algo.schedule import BudgetSchedule
-from learner.app.league_play import make_league
 from learner.app.summary import (
     periodic_eval,
     progress_bar,
@@ -29,6 +28,7 @@ from learner.contract.episode import Episode
 from learner.contract.problem import build_problem, opponent_pool
 from learner.contract.runner import SceneRunner, collect
 from learner.contract.stats import round_stats
+from learner.service.league_play import make_league
 from learner.service.rundir import RunDir
 
 
@@ -115,9 +115,8 @@ class SerialTrainer:
 
     def _league_episode(self, runner: SceneRunner) -> Episode:
         """One episode with the league's seating for it, its result booked."""
-        assignment = self.league.draw(runner.scene_id)
-        episode = runner.run_episode(**self.league.seating(runner.scene_id, assignment))
-        self.league.record(episode, assignment)
+        episode = runner.run_episode(**self.league.episode_kwargs(runner.scene_id))
+        self.league.record(episode)
         return episode
 
     def train_round(self) -> dict[str, Any]:

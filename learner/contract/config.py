@@ -40,7 +40,11 @@ class PPOConfig:
     minibatch_size: int = 256  # transitions per gradient step
     vf_coef: float = 0.5  # value loss weight
     ent_coef: float = 0.0  # entropy bonus weight
-    max_grad_norm: float = 0.5  # global gradient-norm clip
+    max_grad_norm: float = 0.5  # gradient-norm clip
+    # "separate": actor and critic clipped each to max_grad_norm (at initialisation the
+    # critic's gradient dominates, and one joint clip scaled the actor's step by 0.2-0.3);
+    # "joint": one clip over both (CleanRL's)
+    grad_clip: str = "separate"
     norm_adv: bool = True  # normalise advantages per policy batch
     hidden: int = 256  # width of the three hidden layers (the authors used 512; Sec. 4.2)
     layers: int = 3  # hidden layers of actor and critic (Sec. 4.2)
@@ -56,6 +60,7 @@ class PPOConfig:
         _one_of("ppo.lr_schedule", self.lr_schedule, LR_SCHEDULES)
         _one_of("ppo.ratio_mode", self.ratio_mode, RATIO_MODES)
         _one_of("ppo.critic", self.critic, CRITICS)
+        _one_of("ppo.grad_clip", self.grad_clip, ("separate", "joint"))
         _positive("ppo.lr", self.lr)
         _in_unit("ppo.gamma", self.gamma)
         _in_unit("ppo.gae_lambda", self.gae_lambda)

@@ -5,6 +5,7 @@ service, the evaluation and the scene workers."""
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +34,28 @@ def build_problem(cfg: TrainConfig) -> Problem:
         return Problem(mapping, mapping.specs(env), list(env.possible_agents))
     finally:
         env.close()
+
+
+def has_scripted(env_name: str, agents: list[str]) -> bool:
+    """Whether the env has a scripted player for each of ``agents``."""
+    if ":" in env_name:  # gym:<id> and user factories have no scripted players
+        return False
+    try:
+        for agent in agents:
+            envs.scripted(env_name, agent)
+    except (ValueError, KeyError, NotImplementedError):
+        return False
+    return True
+
+
+def scripted_factory(cfg: TrainConfig) -> Callable[[str], Callable] | None:
+    """``agent -> the env's scripted player``, or None for an env without them."""
+    env = envs.make(cfg.env, **cfg.env_config)
+    try:
+        agents = list(env.possible_agents)
+    finally:
+        env.close()
+    return functools.partial(envs.scripted, cfg.env) if has_scripted(cfg.env, agents) else None
 
 
 def opponent_pool(cfg: TrainConfig) -> dict[str, Any]:

@@ -109,13 +109,20 @@ def decode_episode(msg: pb.Episode) -> Episode:
 
 # -- weights ------------------------------------------------------------------
 def encode_weights(
-    version: int, weights: dict[str, ActorWeights], done: bool = False
+    version: int,
+    weights: dict[str, ActorWeights],
+    done: bool = False,
+    plan: list[dict[str, str]] | None = None,
 ) -> pb.Weights:
+    """The weights broadcast: every actor (league snapshots under their player ids) and
+    the league's seats of the next episodes (``plan``)."""
     msg = pb.Weights(version=version, done=done)
     for pid, w in weights.items():
         a = msg.actors.add(policy_id=pid, head=w.head)
         for name, array in w.arrays.items():
             to_tensor(array, a.arrays[name])
+    for seats in plan or ():
+        msg.plan.add().seats.update(seats)
     return msg
 
 
@@ -127,3 +134,8 @@ def decode_weights(msg: pb.Weights) -> tuple[int, dict[str, ActorWeights], bool]
         for a in msg.actors
     }
     return msg.version, weights, msg.done
+
+
+def decode_plan(msg: pb.Weights) -> list[dict[str, str]]:
+    """The league's seats of the next episodes, as ``encode_weights`` wrote them."""
+    return [dict(s.seats) for s in msg.plan]

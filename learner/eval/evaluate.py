@@ -12,21 +12,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import envs
 from learner.contract.inference import ActorWeights
 from learner.contract.mapping import PolicyMapping
+from learner.contract.problem import has_scripted
 from learner.eval.matchup import Side, play
-
-
-def has_scripted(env_name: str, agents: list[str]) -> bool:
-    if ":" in env_name:  # gym:<id> and user factories have no scripted players
-        return False
-    try:
-        for agent in agents:
-            envs.scripted(env_name, agent)
-    except (ValueError, KeyError, NotImplementedError):
-        return False
-    return True
 
 
 def evaluate(

@@ -66,6 +66,9 @@ class LearnerActor:
     def set_target_scenes(self, scenes: int) -> None:
         self.core.target_scenes = scenes
 
+    def log_evaluation(self, row: dict[str, Any], results: dict[str, Any]) -> None:
+        self.core.log_evaluation(row, results)
+
     def worker_failed(self, worker_id: str, error: str, restarts: int) -> None:
         self.core.worker_failed(worker_id, error, restarts)
 

@@ -26,9 +26,12 @@ from learner.contract.config import TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
 from learner.contract.wire import encode_weights
+from learner.service.league_play import make_league
 from learner.service.records import MetricsSink, NoMetrics, WorkerRecord
 from learner.service.rundir import RunDir
 from learner.service.validate import Rejected, validate_episode
+
+PLAN_SIZE = 16  # episodes' seats sent with each weights version (the league's draws)
 
 
 class LearnerCore:
@@ -71,6 +74,8 @@ class LearnerCore:
         self._started = time.monotonic()
         self._wall_before = 0.0
         self.schedule = BudgetSchedule(cfg.steps)
+        self.league = make_league(cfg, problem.mapping)  # None: newest against newest
+        self._eval_row: dict[str, Any] = {}  # the driver's evaluation, for the next row
         if state is not None:
             self._restore(state)
         self.publish()
@@ -90,7 +95,9 @@ class LearnerCore:
                 self.problem.specs,
                 self.problem.mapping,
                 self.algo.version,
-                allow_scripted=self.cfg.scripted_opponents > 0,
+                allow_scripted=self.cfg.scripted_opponents > 0
+                or self.cfg.league.scripted_ratio > 0,
+                allow_snapshots=self.league is not None,
             )
         except Rejected as err:
             self.count_reject(err.reason)
@@ -102,6 +109,8 @@ class LearnerCore:
                 self.counts["received"] += 1
                 return "duplicate"
             self.counts["received"] += 1
+            if self.league is not None:
+                self.league.record(ep)  # its result rates its players, stale or not
             if episode_index >= 0:
                 worker.next_index = max(worker.next_index, episode_index + 1)
             steps = ep.num_steps
@@ -239,6 +248,11 @@ class LearnerCore:
         stats = {} if ingest_only else self.algo.update(episodes, progress)
         done = time.perf_counter()
         with self._lock:
+            if self.league is not None and not ingest_only:
+                self.league.after_update(self.algo.version, self.algo.actor_weights())
+                stats.update(self.league.stats())
+            stats.update(self._eval_row)
+            self._eval_row = {}
             self.counts["trained"] += len(episodes)
             self.trained_env_steps += steps
             self.rounds += 1
@@ -280,7 +294,12 @@ class LearnerCore:
     # -- weights --------------------------------------------------------------
     def publish(self) -> None:
         """Serialise the current actors once; every weights stream sends these bytes."""
-        msg = encode_weights(self.algo.version, self.algo.actor_weights(), self.done)
+        weights, plan = self.algo.actor_weights(), []
+        if self.league is not None:
+            with self._lock:
+                plan, snapshots = self.league.plan(PLAN_SIZE)
+            weights.update(snapshots)
+        msg = encode_weights(self.algo.version, weights, self.done, plan)
         data = msg.SerializeToString()
         with self._lock:
             self._weights = (self.algo.version, data, self.done)
@@ -323,6 +342,7 @@ class LearnerCore:
                 },
                 "episode_index": {w: s.next_index for w, s in self.workers.items()},
                 "schedule": self.schedule.state_dict(),
+                "league": self.league.state_dict() if self.league is not None else None,
             }
 
     def checkpoint(self):
@@ -337,11 +357,22 @@ class LearnerCore:
         self._wall_before = self.wall = c["wall"]  # a checkpoint before the next round keeps it
         steps, budget = self.trained_env_steps, self.cfg.steps
         self.schedule = BudgetSchedule.from_state(state.get("schedule"), steps, budget)
+        if self.league is not None and state.get("league"):
+            self.league.load_state_dict(state["league"])
         index = state.get("episode_index", {})
         if isinstance(index, dict):
             for worker_id, next_index in index.items():
                 self.workers.setdefault(worker_id, WorkerRecord()).next_index = next_index
         self.run.truncate_metrics(self.algo.version)
+
+    def log_evaluation(self, row: dict[str, Any], results: dict[str, Any]) -> None:
+        """An evaluation against the scripted players, made by the driver off the update's
+        path: it goes into the next update's row, and rates the learners and the scripted
+        players in the league."""
+        with self._lock:
+            self._eval_row = dict(row)
+            if self.league is not None:
+                self.league.rate_evaluation(results)
 
     # -- status ---------------------------------------------------------------
     def _sps(self) -> float:
@@ -389,4 +420,5 @@ class LearnerCore:
                 "target_scenes": self.target_scenes,
                 "placement": {k: dict(v) for k, v in self.placement.items()},
                 "removed": [dict(r) for r in self.removed],
+                "ratings": self.league.ratings() if self.league is not None else {},
             }

@@ -25,6 +25,10 @@ class RayMetrics:
         self.ret = m.Gauge("mpo_policy_return", "mean episode return", tag_keys=("policy",))
         self.success = m.Gauge("mpo_policy_success_rate", "success rate", tag_keys=("policy",))
         self.loss = m.Gauge("mpo_loss", "loss statistics", tag_keys=("policy", "stat"))
+        self.elo = m.Gauge("mpo_league_elo", "league Elo rating", tag_keys=("player",))
+        self.eval = m.Gauge(
+            "mpo_eval_success_rate", "success against the scripted players", tag_keys=("agent",)
+        )
 
     def episode(self, worker_id: str, steps: int) -> None:
         tags = {"scene": worker_id}
@@ -49,5 +53,9 @@ class RayMetrics:
                 self.ret.set(value, tags={"policy": pid})
             elif rest == "charts/success_rate":
                 self.success.set(value, tags={"policy": pid})
+            elif pid == "league" and rest.endswith("/elo"):
+                self.elo.set(value, tags={"player": rest[: -len("/elo")]})
+            elif pid == "eval" and rest.endswith("/success_rate"):
+                self.eval.set(value, tags={"agent": rest[: -len("/success_rate")]})
             elif rest.startswith("losses/"):
                 self.loss.set(value, tags={"policy": pid, "stat": rest[len("losses/") :]})

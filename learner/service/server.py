@@ -165,6 +165,7 @@ def status_message(s: dict) -> pb.Status:
         msg.removed.add(**r)
     for name, where in s["placement"].items():
         msg.placement[name].CopyFrom(pb.Placement(**where))
+    msg.ratings.update(s.get("ratings", {}))
     return msg
 
 

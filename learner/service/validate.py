@@ -26,9 +26,12 @@ def validate_episode(
     current_version: int,
     max_steps: int = MAX_EPISODE_STEPS,
     allow_scripted: bool = False,
+    allow_snapshots: bool = False,
 ) -> None:
     """Raise ``Rejected(reason, message)`` unless ``ep`` fits the run exactly. With
-    ``allow_scripted``, an agent may be recorded as played by its scripted player."""
+    ``allow_scripted``, an agent may be recorded as played by its scripted player; with
+    ``allow_snapshots`` (the league), by a frozen snapshot of its own policy
+    (``"<pid>@v<n>"``); at least one agent must be its newest policy."""
     if ep.scene_id < 0:
         raise Rejected("bad_scene", f"scene_id {ep.scene_id} is negative")
     agents = set(ep.trajectories)
@@ -43,7 +46,15 @@ def validate_episode(
         if allow_scripted and traj.policy_id == SCRIPTED:
             scripted += 1
             if scripted == len(ep.trajectories):
-                raise Rejected("no_learner", "every agent of the episode is scripted")
+                raise Rejected("no_learner", "no agent of the episode plays its newest policy")
+            _check_columns(agent, traj, specs[expected], max_steps)
+            continue
+        if allow_snapshots and traj.policy_id.startswith(f"{expected}@v"):
+            if not traj.policy_id[len(expected) + 2 :].isdigit():
+                raise Rejected("unknown_policy", f"{agent}: bad snapshot id {traj.policy_id!r}")
+            scripted += 1
+            if scripted == len(ep.trajectories):
+                raise Rejected("no_learner", "no agent of the episode plays its newest policy")
             _check_columns(agent, traj, specs[expected], max_steps)
             continue
         spec = specs.get(traj.policy_id)

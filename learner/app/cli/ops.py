@@ -84,6 +84,9 @@ def cmd_status(args: argparse.Namespace) -> int:
             f"  {w.worker_id:<12} episodes {w.episodes:>7}  restarts {w.restarts}  "
             f"seen {w.last_seen_seconds_ago:.1f}s ago{on}"
         )
+    if s.ratings:
+        best = sorted(s.ratings.items(), key=lambda kv: -kv[1])
+        print("league Elo: " + ", ".join(f"{p} {r:.0f}" for p, r in best[:8]))
     if "learner" in s.placement:
         where = s.placement["learner"]
         print(f"learner: node {where.node_id[:8]} host {where.hostname} pid {where.pid}")

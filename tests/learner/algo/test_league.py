@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from learner.algo.league import Assignment, League
-from learner.algo.ratings import elo_expected, elo_update, parse_player, pfsp_weights
+from learner.algo.ratings import elo_expected, elo_update, pfsp_weights
 from learner.contract.config import LeagueConfig
+from learner.contract.players import parse_player
 
 USV = [["attacker"], ["defender"]]
 SOCCER = [["blue-goalie", "blue-striker"], ["red-goalie", "red-striker"]]

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from learner.app.league_play import make_league, scene_sides
 from learner.app.serial import SerialTrainer
 from learner.contract.config import TrainConfig
 from learner.contract.mapping import PolicyMapping
 from learner.contract.problem import build_problem
+from learner.service.league_play import make_league, scene_sides
 
 
 def _cfg(**over):

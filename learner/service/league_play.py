@@ -1,5 +1,7 @@
-"""The self-play league at work in a run: who plays each episode's seats, the results it
-books, the snapshots it takes after updates (``learner/algo/league.py`` holds the math).
+"""The self-play league at work in a run, serial or distributed: the seats of each
+episode, the results it books, the snapshots it takes after updates
+(``learner/algo/league.py`` holds the math, ``learner/contract/seating.py`` how a scene
+plays the seats).
 
 One ``League`` per population member: scene ``s`` is played by member ``s % population``
 of every policy, so its sides are that member's policies. A side is a team (soccer's
@@ -10,17 +12,19 @@ walkers of a symmetric game) there is nothing to freeze apart, and the league is
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+import envs
 from learner.algo.league import Assignment, League
-from learner.algo.ratings import parse_player
 from learner.contract.config import ConfigError, TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.inference import ActorWeights
 from learner.contract.mapping import PolicyMapping, agent_team
+from learner.contract.players import latest_id
+from learner.contract.problem import scripted_factory
+from learner.contract.seating import Seating, seats_played
 
 
 def scene_sides(env, mapping: PolicyMapping, scene_id: int) -> list[list[str]] | None:
@@ -40,29 +44,20 @@ def scene_sides(env, mapping: PolicyMapping, scene_id: int) -> list[list[str]] |
 
 
 class LeaguePlay:
-    """The leagues of a run, and what the trainer asks of them per episode and update."""
+    """The leagues of a run, and what the drivers ask of them per episode and update."""
 
-    def __init__(
-        self,
-        cfg: TrainConfig,
-        env,
-        mapping: PolicyMapping,
-        scripted_factory: Callable[[str], Callable] | None,
-    ):
+    def __init__(self, cfg: TrainConfig, env, mapping: PolicyMapping, factory=None):
         self.mapping = mapping
-        self.agents = list(env.possible_agents)
         self.leagues: list[League] = []
-        members = mapping.population
-        for member in range(members):
+        for member in range(mapping.population):
             sides = scene_sides(env, mapping, member)
             if sides is None:
                 self.leagues = []
                 break
             seed = int(np.random.SeedSequence([cfg.seed, 7, member]).generate_state(1)[0])
-            has_scripted = scripted_factory is not None
-            self.leagues.append(League(sides, cfg.league, seed, has_scripted=has_scripted))
-        self._scripted_factory = scripted_factory
-        self._scripted: dict[str, Callable] = {}
+            league = League(sides, cfg.league, seed, has_scripted=factory is not None)
+            self.leagues.append(league)
+        self.seating = Seating(list(env.possible_agents), mapping, factory)
 
     @property
     def active(self) -> bool:
@@ -71,38 +66,43 @@ class LeaguePlay:
     def league_of(self, scene_id: int) -> League:
         return self.leagues[scene_id % len(self.leagues)]
 
-    def draw(self, scene_id: int) -> Assignment:
-        return self.league_of(scene_id).draw()
-
-    def seating(self, scene_id: int, assignment: Assignment) -> dict[str, Any]:
-        """``SceneRunner.run_episode``'s keyword arguments for ``assignment``: scripted
-        players and frozen snapshots in the seats that do not learn."""
+    def episode_kwargs(self, scene_id: int) -> dict[str, Any]:
+        """Draw the seats of scene ``scene_id``'s next episode: ``run_episode``'s kwargs."""
         league = self.league_of(scene_id)
-        scripted: dict[str, Callable] = {}
-        frozen: dict[str, tuple[str, ActorWeights]] = {}
-        for agent in self.agents:
-            player = assignment.seats[self.mapping.policy_for(agent, scene_id)]
-            kind, _, _ = parse_player(player)
-            if kind == "scripted":
-                if agent not in self._scripted:
-                    self._scripted[agent] = self._scripted_factory(agent)
-                scripted[agent] = self._scripted[agent]
-            elif kind == "snapshot":
-                frozen[agent] = (player, league.weights_of(player))
-        return {"scripted": scripted, "frozen": frozen}
+        seats = league.draw().seats
+        snapshots = {p: league.weights_of(p) for p in seats.values() if "@v" in p}
+        return self.seating.kwargs(seats, scene_id, snapshots)
 
-    def record(self, episode: Episode, assignment: Assignment) -> None:
-        """Book the episode's result: a side scores 1 if one of its agents succeeded."""
+    def plan(self, size: int) -> tuple[list[dict[str, str]], dict[str, ActorWeights]]:
+        """``size`` episodes' seats for scene workers (every member's seats in each), and
+        the snapshot weights they name."""
+        plan, snapshots = [], {}
+        for _ in range(size):
+            seats: dict[str, str] = {}
+            for league in self.leagues:
+                seats.update(league.draw().seats)
+            plan.append(seats)
+            for league in self.leagues:
+                for player in seats.values():
+                    if "@v" in player and player.split("@")[0] in league.pool():
+                        snapshots[player] = league.weights_of(player)
+        return plan, snapshots
+
+    def record(self, episode: Episode) -> None:
+        """Book the result of an episode played with league seats (its trajectories say
+        which): a side scores 1 if one of its agents succeeded."""
         league = self.league_of(episode.scene_id)
+        seats = seats_played(episode, self.mapping)
+        learning = frozenset(pid for pid, p in seats.items() if p == latest_id(pid))
         scores = {}
         for side in league.sides:
             won = any(
-                episode.trajectories[a].succeeded
-                for a in self.agents
-                if self.mapping.policy_for(a, episode.scene_id) in side
+                traj.succeeded
+                for agent, traj in episode.trajectories.items()
+                if self.mapping.policy_for(agent, episode.scene_id) in side
             )
             scores.update({pid: float(won) for pid in side})
-        league.record(assignment, scores)
+        league.record(Assignment(seats=seats, learning=learning), scores)
 
     def after_update(self, version: int, weights: dict[str, ActorWeights]) -> None:
         """Snapshot every member's policies when the league's cadence says so."""
@@ -115,16 +115,22 @@ class LeaguePlay:
         """Elo of each learned policy against the scripted players from an evaluation
         (``evaluate``'s results: agent -> successes of that agent, learned, against the
         scripted others); the scripted players' ratings are the fixed point of the curve."""
+        league = self.leagues[0]
         for agent, r in results.items():
             pid = self.mapping.policy_for(agent, 0)
-            league = self.leagues[0]
-            side = next(s for s in league.sides if pid in s)
-            for other in league.sides:
-                if other is not side:
-                    for opp in other:
-                        league.rate_series(
-                            f"{pid}@latest", f"scripted:{opp}", r["successes"], r["episodes"]
-                        )
+            for side in league.sides:
+                if pid in side:
+                    continue
+                for opp in side:
+                    league.rate_series(
+                        latest_id(pid), f"scripted:{opp}", r["successes"], r["episodes"]
+                    )
+
+    def ratings(self) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for league in self.leagues:
+            out.update(league.ratings())
+        return out
 
     def stats(self) -> dict[str, float]:
         out: dict[str, float] = {}
@@ -144,17 +150,11 @@ def make_league(cfg: TrainConfig, mapping: PolicyMapping) -> LeaguePlay | None:
     """The run's league, or None: off in the config, maddpg, or no two sides to set apart."""
     if not cfg.league.enabled or cfg.algo == "maddpg":
         return None
-    import functools
-
-    import envs
-    from learner.eval.evaluate import has_scripted
-
+    factory = scripted_factory(cfg)
+    if cfg.league.scripted_ratio > 0 and factory is None:
+        raise ConfigError(f"league.scripted_ratio: env {cfg.env!r} has no scripted players")
     env = envs.make(cfg.env, **cfg.env_config)
     try:
-        scripted = has_scripted(cfg.env, list(env.possible_agents))
-        factory = functools.partial(envs.scripted, cfg.env) if scripted else None
-        if cfg.league.scripted_ratio > 0 and factory is None:
-            raise ConfigError(f"league.scripted_ratio: env {cfg.env!r} has no scripted players")
         play = LeaguePlay(cfg, env, mapping, factory)
     finally:
         env.close()
