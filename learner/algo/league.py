@@ -17,15 +17,9 @@ environment's scripted player. It follows two published systems:
   learner's win probability against it: f_hard(x) = (1 - x)^p favours the opponents the
   learner still loses to, f_var(x) = x (1 - x) the ones it beats half of the time.
 
-Vocabulary:
-
-* policy id: a learning policy, e.g. ``"attacker"`` or ``"blue-striker"``.
-* side: the policy ids that play together, e.g. ``["blue-goalie", "blue-striker"]``.
-  A side is always seated as a whole: all latest, one snapshot version, or scripted.
-* player id: something with a rating: ``"<pid>@latest"``, a snapshot ``"<pid>@v<n>"``,
-  or the scripted player in that policy's seat, ``"scripted:<pid>"``.
-
-Pure Python and numpy only: the league holds the weights it is given as opaque objects.
+A *side* is the policy ids that play together (``["blue-goalie", "blue-striker"]``),
+seated as a whole: all latest, one snapshot version, or scripted; players are named as in
+``learner.contract.players``. Pure Python and numpy: the weights it is given are opaque.
 """
 
 from __future__ import annotations
@@ -37,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from learner.algo.ratings import elo_expected, elo_update, inverse_cdf, pfsp_weights
+from learner.algo.ratings import elo_expected, inverse_cdf, pfsp_weights
 from learner.contract.config import LeagueConfig
 from learner.contract.players import (
     latest_id,
@@ -104,18 +98,9 @@ class League:
         *,
         has_scripted: bool = False,
     ) -> None:
-        """Build an empty league.
-
-        Args:
-            sides: the groups of policy ids that play together, e.g. ``[["attacker"],
-                ["defender"]]`` or ``[["blue-goalie", "blue-striker"], ["red-goalie",
-                "red-striker"]]``; at least two sides, each policy id in one side only.
-            cfg: the league settings (checked here).
-            seed: seeds the league's own ``np.random.Generator``, used by ``draw`` when
-                it is given no generator, so draws are reproducible.
-            has_scripted: whether the env has a scripted player for every seat; needed
-                for ``cfg.scripted_ratio > 0``.
-        """
+        """An empty league of ``sides`` (at least two, each policy id in one side only);
+        ``seed`` seeds the generator ``draw`` uses when given none; ``has_scripted``: the env
+        has a scripted player for every seat (needed for ``cfg.scripted_ratio > 0``)."""
         cfg.check()
         self.cfg = cfg
         self._sides: list[tuple[str, ...]] = [tuple(side) for side in sides]
@@ -163,20 +148,10 @@ class League:
         return self.cfg.enabled and version > 0 and version % every == 0
 
     def snapshot(self, version: int, weights: Mapping[str, Any]) -> list[str]:
-        """Freeze every policy's weights when ``should_snapshot(version)``.
-
-        Args:
-            version: the update counter after the update just made.
-            weights: policy id -> that policy's current actor weights, stored as given
-                (pass a copy that later updates do not change, e.g. cloned CPU tensors).
-                Only read when a snapshot is taken.
-
-        Returns:
-            The new snapshot player ids (one per policy), or ``[]`` on other versions.
-            A new snapshot starts with the rating of its policy's latest player; the
-            oldest snapshots beyond ``pool_size`` are dropped with their ratings and
-            win records.
-        """
+        """Freeze every policy's ``weights`` (stored as given: pass copies) when
+        ``should_snapshot(version)``; the new snapshot ids, or ``[]``. A snapshot starts at
+        its policy's latest rating; the oldest beyond ``pool_size`` are dropped with their
+        ratings and win records."""
         if not self.should_snapshot(version):
             return []
         missing = [pid for pid in self._pids if pid not in weights]
@@ -217,12 +192,8 @@ class League:
         return list(self._pools[self._sides[side_index][0]])
 
     def weights_of(self, player: str) -> Any:
-        """The stored weights of snapshot ``player`` (e.g. ``"attacker@v20"``).
-
-        Raises:
-            KeyError: ``player`` is not a snapshot in the pool (unknown, evicted, a
-                latest player, whose weights are the trainer's, or a scripted player).
-        """
+        """The stored weights of snapshot ``player`` (``"attacker@v20"``); ``KeyError`` for
+        anything else (unknown, evicted, a latest or a scripted player)."""
         kind, pid, version = parse_or_key_error(player)
         if kind != "snapshot":
             raise KeyError(f"{player!r}: a {kind} player; only snapshots are stored")
@@ -245,12 +216,8 @@ class League:
         with probability ``scripted_ratio / (1 - latest_ratio)``, the scripted players,
         and else one snapshot version for all its policies, drawn by PFSP on the
         learning side's win probability against each version. A side with no snapshot
-        yet plays (and learns with) its latest policies.
-
-        Args:
-            rng: the generator to draw with; ``None`` uses the league's own (seeded,
-                saved in ``state_dict``).
-        """
+        yet plays (and learns with) its latest policies. ``rng=None``: the league's own
+        generator (seeded, saved in ``state_dict``)."""
         rng = self._rng if rng is None else rng
         if not self.cfg.enabled or rng.random() < self.cfg.latest_ratio:
             return self._all_latest()
@@ -295,19 +262,11 @@ class League:
     # --------------------------------------------------------------------------- results
 
     def record(self, assignment: Assignment, scores: Mapping[str, float]) -> None:
-        """Book an episode's result: Elo for everyone in it, PFSP record for learners.
-
-        Args:
-            assignment: what ``draw`` returned for the episode.
-            scores: policy id -> 1 win, 0 loss, 0.5 draw, for every policy id
-                (teammates share one score). Each pair of opposing sides is one game
-                whose score for side A is 0.5 + (score_A - score_B) / 2, so
-                ``{"attacker": 1, "defender": 0}`` is a win of the attacker and
-                ``0.5 / 0.5`` (or ``0 / 0``) a draw. A side's rating is the mean of its
-                players' ratings; every player of a side moves by the side's delta,
-                all computed from the ratings before the episode. Games against a
-                snapshot evicted since the draw are skipped.
-        """
+        """Book an episode's result: Elo for everyone in it, the PFSP record for the
+        learners. ``scores``: policy id -> 1 win, 0 loss, 0.5 draw (teammates alike). Each
+        pair of opposing sides is one game scoring 0.5 + (score_A - score_B) / 2 for A; a
+        side's rating is its players' mean, and each of them moves by the side's delta.
+        Games against a snapshot evicted since the draw are skipped."""
         if set(assignment.seats) != set(self._pids):
             raise ValueError(
                 f"assignment seats {sorted(assignment.seats)}: expected {sorted(self._pids)}"
@@ -381,36 +340,14 @@ class League:
             return False
         raise KeyError(f"player {player!r}: not in this league")
 
-    def rate_match(
-        self,
-        player_a: str,
-        player_b: str,
-        score_a: float,
-    ) -> tuple[float, float]:
-        """Elo update for one game between two single players outside training, e.g. an
-        evaluation game of ``"attacker@latest"`` against ``"scripted:defender"``.
-
-        Args:
-            player_a: a latest, pooled snapshot or scripted player id.
-            player_b: the same, for the opponent.
-            score_a: A's result: 1 win, 0.5 draw, 0 loss.
-
-        Returns:
-            The two new ratings. A scripted player not yet rated starts at
-            ``initial_rating``.
-        """
+    def rate_match(self, player_a: str, player_b: str, score_a: float) -> tuple[float, float]:
+        """Elo update for one game outside training (e.g. ``"attacker@latest"`` against
+        ``"scripted:defender"``, score 1 / 0.5 / 0 for A); the two new ratings. A scripted
+        player not yet rated starts at ``initial_rating``."""
         if not 0.0 <= score_a <= 1.0:
             raise ValueError(f"score_a: expected 1, 0.5 or 0, got {score_a}")
-        for player in (player_a, player_b):
-            kind, pid, _ = parse_or_key_error(player)
-            if kind == "scripted" and pid in self._pools:
-                self._ratings.setdefault(player, float(self.cfg.initial_rating))
-            if player not in self._ratings:
-                raise KeyError(f"player {player!r}: not in this league (or evicted)")
-        r_a, r_b = self._ratings[player_a], self._ratings[player_b]
-        new = elo_update(r_a, r_b, score_a, self.cfg.elo_k)
-        self._ratings[player_a], self._ratings[player_b] = new
-        return new
+        self.rate_series(player_a, player_b, score_a, 1)
+        return self._ratings[player_a], self._ratings[player_b]
 
     def rate_series(self, player_a: str, player_b: str, score_a: float, games: int) -> None:
         """Elo update for ``games`` games of A against B in which A scored ``score_a``

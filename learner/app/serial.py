@@ -160,7 +160,8 @@ class SerialTrainer:
             self.untrained = scripted_eval(self.cfg, self.problem, self.algo.actor_weights())
         bar = progress_bar(self.cfg.steps, self.env_steps, self.progress)
         try:
-            while self.env_steps < self.cfg.steps:
+            limit = self.cfg.time_limit
+            while self.env_steps < self.cfg.steps and not (limit and self.wall >= limit):
                 row = self.train_round()
                 bar.update(min(self.env_steps, self.cfg.steps) - bar.n)
                 bar.set_postfix_str(progress_text(row), refresh=False)

@@ -28,7 +28,9 @@ class ConfigError(ValueError):
 
 @dataclass
 class PPOConfig:
-    lr: float = 1e-3  # Adam learning rate, actor and critic
+    # Adam learning rate, actor and critic (1e-3 until USV env v1: with it the entropy
+    # collapsed; 3e-4 with ent_coef 0.01 kept it near 1.9 and beat it at 1M env steps)
+    lr: float = 3e-4
     lr_schedule: str = "linear"  # "constant" or "linear" (annealed to 0 over the budget)
     gamma: float = 0.99  # discount
     gae_lambda: float = 0.95  # GAE lambda; 1.0 is the paper's Eq. 6 (Monte-Carlo return - V)
@@ -39,7 +41,7 @@ class PPOConfig:
     epochs: int = 5  # passes over the round's data per update
     minibatch_size: int = 256  # transitions per gradient step
     vf_coef: float = 0.5  # value loss weight
-    ent_coef: float = 0.0  # entropy bonus weight
+    ent_coef: float = 0.01  # entropy bonus weight (keeps exploration alive; was 0)
     max_grad_norm: float = 0.5  # gradient-norm clip
     # "separate": actor and critic clipped each to max_grad_norm (at initialisation the
     # critic's gradient dominates, and one joint clip scaled the actor's step by 0.2-0.3);
@@ -209,6 +211,7 @@ class TrainConfig:
     algo: str = "mpo"  # "mpo" (Sec. 4), "ippo" (the PPO baseline), "maddpg"
     scenes: int = 4  # M parallel scenes (Sec. 4.1)
     steps: int = 1_000_000  # budget: env steps over all scenes
+    time_limit: float = 0.0  # or stop after this many seconds of training (0: no limit)
     seed: int = 0
     steps_per_round: int = 4_096  # env steps of complete episodes between updates
     policy_mapping: str = (
@@ -246,6 +249,7 @@ class TrainConfig:
         for name in ("max_policy_lag", "eval_episodes", "checkpoint_every", "seed", "eval_every"):
             _non_negative(name, getattr(self, name))
         _in_unit("scripted_opponents", self.scripted_opponents)
+        _non_negative("time_limit", self.time_limit)
         _positive("eval_every_episodes", self.eval_every_episodes)
         if self.scripted_opponents > 0 and self.algo == "maddpg":
             raise ConfigError(

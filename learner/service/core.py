@@ -257,7 +257,8 @@ class LearnerCore:
             self.trained_env_steps += steps
             self.rounds += 1
             self.wall = time.monotonic() - self._started + self._wall_before
-            if self.trained_env_steps >= self.cfg.steps:
+            limit = self.cfg.time_limit
+            if self.trained_env_steps >= self.cfg.steps or (limit and self.wall >= limit):
                 self.done = True
             row = {
                 "charts/env_steps": self.trained_env_steps,

@@ -32,6 +32,12 @@ def add_parser(sub) -> None:
         help="M parallel scenes (default: 4 serial, the CPU count distributed)",
     )
     train.add_argument("--steps", type=positive_int, help="budget in env steps (default 1,000,000)")
+    train.add_argument(
+        "--time-limit",
+        type=non_negative_float,
+        metavar="SECONDS",
+        help="stop after this many seconds of training, or at --steps, whichever comes first",
+    )
     train.add_argument("--seed", type=non_negative_int, help="run seed (default 0)")
     train.add_argument("--out", type=Path, help="run directory (default runs/<env>-<algo>-s<seed>)")
     train.add_argument("--config", type=Path, help="YAML file of TrainConfig settings")
@@ -90,6 +96,7 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
         "algo": args.algo,
         "scenes": args.scenes,
         "steps": args.steps,
+        "time_limit": args.time_limit,
         "seed": args.seed,
         "eval_episodes": args.eval_episodes,
     }

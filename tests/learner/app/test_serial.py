@@ -146,3 +146,9 @@ def test_low_probability_borrowed_steps_are_dropped():
     assert stats["p0/selector/dropped_steps"] == 0
     assert stats["p1/losses/samples"] == 6  # own 6 steps, borrowed 3 dropped
     assert stats["p0/losses/samples"] == 9
+
+
+def test_time_limit_stops_the_run_before_the_budget(tmp_path):
+    cfg = _cfg(steps=600_000, time_limit=0.001)  # any round takes longer than a millisecond
+    summary = SerialTrainer(cfg, tmp_path, progress=False).train()
+    assert summary["updates"] == 1 and summary["env_steps"] < 600_000
