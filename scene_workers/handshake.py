@@ -94,7 +94,7 @@ def check_actor(pid: str, spec: PolicySpec, w: ActorWeights) -> None:
 def fit_mapping(env, env_name: str, served: dict[str, ActorWeights]) -> tuple[str, int]:
     """The policy mapping ``(mode, population)`` under which this env's agents are played
     by exactly the policies the learner serves, checked against the agents' spaces."""
-    ids = set(served)
+    ids = {pid for pid in served if "@" not in pid}  # not the league's snapshots
     offered = []
     for mode in MAPPING_MODES:
         try:

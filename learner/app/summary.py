@@ -63,7 +63,7 @@ def write_summary(
         **(extra or {}),
     }
     run.write_json("summary.json", summary)
-    plot_learning_curve(run.metrics(), run.path / "learning_curve.png")
+    plot_learning_curve(run.metrics(), run.path / "learning_curve.png", summary["scripted"])
     return summary
 
 

@@ -11,10 +11,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def plot_learning_curve(rows: list[dict[str, Any]], path: str | Path) -> Path:
-    """Mean episode return and success rate per policy against env steps."""
+def plot_learning_curve(
+    rows: list[dict[str, Any]], path: str | Path, scripted: dict[str, Any] | None = None
+) -> Path:
+    """Mean episode return and success rate per policy in its training games against env
+    steps, and, when the run evaluated during training, each agent's success rate against
+    the scripted players with its 95 % band (``scripted``: their own rates, as lines)."""
     path = Path(path)
-    fig, (ax_r, ax_s) = plt.subplots(1, 2, figsize=(11, 4), dpi=100)
+    agents = sorted(
+        {k.split("/")[1] for r in rows for k in r if k.startswith("eval/") and "success" in k}
+    )
+    panels = 3 if agents else 2
+    fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 4), dpi=100)
+    ax_r, ax_s = axes[0], axes[1]
     steps = [r["charts/env_steps"] for r in rows]
     pids = sorted(
         {k.split("/")[0] for r in rows for k in r if k.endswith("/charts/episodic_return")}
@@ -24,21 +33,47 @@ def plot_learning_curve(rows: list[dict[str, Any]], path: str | Path) -> Path:
         suc = [r.get(f"{pid}/charts/success_rate") for r in rows]
         ax_r.plot(steps, ret, label=pid)
         ax_s.plot(steps, [100 * s if s is not None else None for s in suc], label=pid)
-    ax_r.set(xlabel="env steps", ylabel="mean episode return", title="return per policy")
+    ax_r.set(xlabel="env steps", ylabel="mean episode return", title="return (self-play)")
     ax_s.set(
         xlabel="env steps",
         ylabel="success rate (%)",
-        title="success rate per policy",
+        title="success rate (self-play)",
         ylim=(-2, 102),
     )
-    for ax in (ax_r, ax_s):
+    if agents:
+        _eval_panel(axes[2], rows, agents, scripted or {})
+    for ax in axes:
         ax.grid(alpha=0.3)
-        if pids:
+        if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _eval_panel(ax, rows: list[dict[str, Any]], agents: list[str], scripted: dict) -> None:
+    for i, agent in enumerate(agents):
+        pts = [r for r in rows if f"eval/{agent}/success_rate" in r]
+        x = [r["charts/env_steps"] for r in pts]
+        color = f"C{i}"
+        ax.plot(x, [100 * r[f"eval/{agent}/success_rate"] for r in pts], color=color, label=agent)
+        ax.fill_between(
+            x,
+            [100 * r[f"eval/{agent}/ci95_low"] for r in pts],
+            [100 * r[f"eval/{agent}/ci95_high"] for r in pts],
+            color=color,
+            alpha=0.15,
+        )
+        if agent in scripted:
+            rate = 100 * scripted[agent]["success_rate"]
+            ax.axhline(rate, color=color, ls="--", lw=1, label=f"scripted {agent} ({rate:.0f} %)")
+    ax.set(
+        xlabel="env steps",
+        ylabel="success rate (%)",
+        title="against the scripted players",
+        ylim=(-2, 102),
+    )
 
 
 # x axis name -> (metrics.jsonl key, label)

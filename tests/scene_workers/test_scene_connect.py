@@ -402,3 +402,17 @@ def test_a_scene_written_from_the_readme_gets_an_episode_accepted(usv):
         assert len(_episodes_of(core, "handmade")) == 1
     finally:
         channel.close()
+
+
+def test_the_league_snapshots_in_the_weights_do_not_break_the_handshake():
+    """A scene that connects mid-run gets the league's snapshots with the newest actors."""
+    from learner.contract.config import TrainConfig
+    from learner.contract.problem import build_problem
+    from scene_workers.handshake import fit_mapping
+
+    cfg = TrainConfig.from_dict({"env": "usv"})
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    served = algo.actor_weights()
+    served["defender@v40"] = served["defender"]
+    assert fit_mapping(envs.make("usv"), "usv", served) == ("kind", 1)

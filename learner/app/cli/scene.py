@@ -69,11 +69,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         default=0,
         help="this scene's id: its seeds and, with a population, its policies (default 0)",
     )
-    p.add_argument(
-        "--seed",
-        type=non_negative_int,
-        help="the run's seed (default: --config's, else 0)",
-    )
+    p.add_argument("--seed", type=non_negative_int, help="the run's seed (default: --config's, 0)")
     p.add_argument(
         "--episodes",
         type=positive_int,
@@ -84,7 +80,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "--config",
         type=Path,
         metavar="YAML",
-        help="the run's config (its config.yaml): env_config, scripted_opponents, seed",
+        help="the run's config (its config.yaml): env_config, league, opponents, seed",
     )
     p.add_argument(
         "--worker-id",

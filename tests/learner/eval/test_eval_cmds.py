@@ -240,3 +240,24 @@ def test_seats_by_kind_follow_the_training_kinds():
     assert seats == {"adversary_0": "A", "adversary_1": "C", "agent_0": "D"}
     with pytest.raises(ConfigError, match="not an agent or kind"):
         assign_seats(env, {"adversary_": "A"}, "B")
+
+
+def test_learning_curve_draws_the_evaluation_against_the_scripted_players(tmp_path):
+    from PIL import Image
+
+    from learner.eval.plots import plot_learning_curve
+
+    rows = [
+        {
+            "charts/env_steps": 1000 * i,
+            "attacker/charts/episodic_return": float(i),
+            "attacker/charts/success_rate": 0.1 * i,
+        }
+        for i in range(1, 6)
+    ]
+    rows[2].update({"eval/attacker/success_rate": 0.3, "eval/attacker/ci95_low": 0.2})
+    rows[2]["eval/attacker/ci95_high"] = 0.4
+    two = plot_learning_curve(rows[:2], tmp_path / "two.png")  # no evaluation yet: 2 panels
+    three = plot_learning_curve(rows, tmp_path / "three.png", {"attacker": {"success_rate": 0.6}})
+    assert Image.open(two).size == (1100, 400)
+    assert Image.open(three).size == (1650, 400)
