@@ -15,6 +15,7 @@ from gymnasium import spaces  # noqa: E402
 from pettingzoo import ParallelEnv  # noqa: E402
 
 from envs.usv import rewards  # noqa: E402
+from envs.usv.actions import check_keys, checked_action, throttle  # noqa: E402
 from envs.usv.config import USVConfig  # noqa: E402
 
 MODEL_PATH = Path(__file__).with_name("usv.xml")
@@ -73,16 +74,6 @@ _OBS_HIGH = np.array([2, 2, 1, 1, 10, 10, 2, 1, 3, 3, 20, 20, 1], dtype=np.float
 _OBS_LOW = -_OBS_HIGH
 _OBS_LOW[[6, 7, 12]] = 0.0
 _NO_ENEMY = (0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-def throttle(a0: float, min_throttle: float) -> float:
-    """Throttle in [min_throttle, 1] (a fraction of the max thrust) for the action a0.
-
-    The whole action range maps linearly: a0 = -1 gives ``min_throttle``, a0 = +1 full
-    thrust, strictly increasing in between (when min_throttle < 1); a0 outside [-1, 1] is
-    clipped first.
-    """
-    return min_throttle + (1.0 - min_throttle) * (min(max(a0, -1.0), 1.0) + 1.0) * 0.5
 
 
 class USVDuelEnv(ParallelEnv):
@@ -238,9 +229,9 @@ class USVDuelEnv(ParallelEnv):
         if not self.agents:
             raise ValueError("usv: step() called with no live agents; call reset() first")
         if len(actions) != 2 or ATTACKER not in actions or DEFENDER not in actions:
-            _check_keys(actions)
-        a0, a1 = _checked_action(actions, ATTACKER)
-        b0, b1 = _checked_action(actions, DEFENDER)
+            check_keys(actions, AGENTS)
+        a0, a1 = checked_action(actions, ATTACKER)
+        b0, b1 = checked_action(actions, DEFENDER)
         # All input is valid: now touch the state.
         lo, rmax, ctrl = self._min_throttle, self._max_rudder, self._ctrl
         thrust = self._thrust[0] * throttle(a0, lo)
@@ -404,33 +395,3 @@ def _spawn(area: tuple, side: float, mirror: float, a: float, b: float) -> tuple
     p = strip[0] + (strip[1] - strip[0]) * a
     q = span[0] + (span[1] - span[0]) * b
     return (q, p) if mirror < 0.5 else (p, q)
-
-
-def _check_keys(actions: dict[str, Any]) -> None:
-    """``ValueError`` for an action of an unknown agent, then for a missing one."""
-    for agent in actions:
-        if agent not in AGENTS:
-            raise ValueError(f"usv: action for unknown agent {agent!r}; agents are {list(AGENTS)}")
-    for agent in AGENTS:
-        if agent not in actions:
-            raise ValueError(f"usv: no action for agent {agent!r}")
-
-
-def _checked_action(actions: dict[str, Any], agent: str) -> tuple[float, float]:
-    """The agent's action as two finite floats, or ``ValueError`` naming agent and problem."""
-    a = actions[agent]
-    if type(a) is np.ndarray and a.shape == (2,) and a.dtype.kind == "f":
-        a0, a1 = a.tolist()
-    else:
-        try:
-            arr = np.asarray(a, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"usv: action for agent {agent!r} is not numeric: {err}") from None
-        if arr.shape != (2,):
-            raise ValueError(
-                f"usv: action for agent {agent!r} has shape {arr.shape}, expected (2,)"
-            )
-        a0, a1 = arr.tolist()
-    if not (math.isfinite(a0) and math.isfinite(a1)):
-        raise ValueError(f"usv: action for agent {agent!r} is not finite (NaN or inf): {[a0, a1]}")
-    return a0, a1

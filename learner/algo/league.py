@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -40,40 +39,12 @@ from learner.contract.players import (
     scripted_id,
     snapshot_id,
 )
+from learner.contract.seating import Assignment
 
 STATE_FORMAT = 1
 
 
 # ------------------------------------------------------------------------------ assignment
-
-
-@dataclass(frozen=True)
-class Assignment:
-    """Who plays in one episode.
-
-    Attributes:
-        seats: policy id -> player id seated in that policy's place for the episode.
-        learning: the policy ids whose trajectories are trained on; exactly the seats
-            that hold a latest player.
-    """
-
-    seats: dict[str, str]
-    learning: frozenset[str]
-
-    def opponents(self) -> dict[str, str]:
-        """The seats that do not learn: policy id -> snapshot or scripted player id."""
-        return {pid: p for pid, p in self.seats.items() if pid not in self.learning}
-
-    @property
-    def kind(self) -> str:
-        """``"latest"`` (all latest), ``"snapshot"``, ``"scripted"``, or ``"mixed"``.
-
-        ``"mixed"`` only occurs with three or more sides (snapshots and scripted).
-        """
-        kinds = {parse_player(p)[0] for p in self.opponents().values()}
-        if not kinds:
-            return "latest"
-        return kinds.pop() if len(kinds) == 1 else "mixed"
 
 
 # ---------------------------------------------------------------------------------- league

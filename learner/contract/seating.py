@@ -5,6 +5,7 @@ from a finished episode, the seats it was played with (its trajectories' policy 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from learner.contract.episode import Episode
@@ -12,6 +13,35 @@ from learner.contract.inference import ActorWeights
 from learner.contract.mapping import PolicyMapping
 from learner.contract.players import latest_id, parse_player, scripted_id
 from learner.contract.stats import SCRIPTED
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """Who plays in one episode.
+
+    Attributes:
+        seats: policy id -> player id seated in that policy's place for the episode.
+        learning: the policy ids whose trajectories are trained on; exactly the seats
+            that hold a latest player.
+    """
+
+    seats: dict[str, str]
+    learning: frozenset[str]
+
+    def opponents(self) -> dict[str, str]:
+        """The seats that do not learn: policy id -> snapshot or scripted player id."""
+        return {pid: p for pid, p in self.seats.items() if pid not in self.learning}
+
+    @property
+    def kind(self) -> str:
+        """``"latest"`` (all latest), ``"snapshot"``, ``"scripted"``, or ``"mixed"``.
+
+        ``"mixed"`` only occurs with three or more sides (snapshots and scripted).
+        """
+        kinds = {parse_player(p)[0] for p in self.opponents().values()}
+        if not kinds:
+            return "latest"
+        return kinds.pop() if len(kinds) == 1 else "mixed"
 
 
 class Seating:

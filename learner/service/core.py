@@ -15,6 +15,7 @@ fresh buffer and workers keep acting with the previous version.
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from collections import Counter, deque
@@ -31,6 +32,7 @@ from learner.service.records import MetricsSink, NoMetrics, WorkerRecord
 from learner.service.rundir import RunDir
 from learner.service.validate import Rejected, validate_episode
 
+log = logging.getLogger(__name__)
 PLAN_SIZE = 16  # episodes' seats sent with each weights version (the league's draws)
 
 
@@ -110,7 +112,10 @@ class LearnerCore:
                 return "duplicate"
             self.counts["received"] += 1
             if self.league is not None:
-                self.league.record(ep)  # its result rates its players, stale or not
+                try:
+                    self.league.record(ep)  # its result rates its players, stale or not
+                except (KeyError, ValueError) as err:  # seats this league never issued
+                    log.warning("league: result of %s not booked: %s", ep.worker_id, err)
             if episode_index >= 0:
                 worker.next_index = max(worker.next_index, episode_index + 1)
             steps = ep.num_steps

@@ -17,14 +17,14 @@ from typing import Any
 import numpy as np
 
 import envs
-from learner.algo.league import Assignment, League
+from learner.algo.league import League
 from learner.contract.config import ConfigError, TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.inference import ActorWeights
 from learner.contract.mapping import PolicyMapping, agent_team
 from learner.contract.players import latest_id
 from learner.contract.problem import scripted_factory
-from learner.contract.seating import Seating, seats_played
+from learner.contract.seating import Assignment, Seating, seats_played
 
 
 def scene_sides(env, mapping: PolicyMapping, scene_id: int) -> list[list[str]] | None:

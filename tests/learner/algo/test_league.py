@@ -10,10 +10,11 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from learner.algo.league import Assignment, League
+from learner.algo.league import League
 from learner.algo.ratings import elo_expected, elo_update, pfsp_weights
 from learner.contract.config import LeagueConfig
 from learner.contract.players import parse_player
+from learner.contract.seating import Assignment
 
 USV = [["attacker"], ["defender"]]
 SOCCER = [["blue-goalie", "blue-striker"], ["red-goalie", "red-striker"]]
