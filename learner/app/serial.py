@@ -126,7 +126,7 @@ class SerialTrainer:
         steps = sum(ep.num_steps for ep in episodes)
         stats = self.algo.update(episodes, self.schedule.progress(self.env_steps))
         if self.league:
-            self.league.after_update(self.algo.version, self.algo.actor_weights())
+            self.league.after_update(self.algo.version, self.algo.actor_weights)
             stats.update(self.league.stats())
         done = time.perf_counter()
         self.env_steps += steps

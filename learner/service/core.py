@@ -254,7 +254,7 @@ class LearnerCore:
         done = time.perf_counter()
         with self._lock:
             if self.league is not None and not ingest_only:
-                self.league.after_update(self.algo.version, self.algo.actor_weights())
+                self.league.after_update(self.algo.version, self.algo.actor_weights)
                 stats.update(self.league.stats())
             stats.update(self._eval_row)
             self._eval_row = {}

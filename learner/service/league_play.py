@@ -12,6 +12,7 @@ walkers of a symmetric game) there is nothing to freeze apart, and the league is
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -104,12 +105,13 @@ class LeaguePlay:
             scores.update({pid: float(won) for pid in side})
         league.record(Assignment(seats=seats, learning=learning), scores)
 
-    def after_update(self, version: int, weights: dict[str, ActorWeights]) -> None:
-        """Snapshot every member's policies when the league's cadence says so."""
-        for league in self.leagues:
-            if league.should_snapshot(version):
-                mine = {pid: weights[pid] for side in league.sides for pid in side}
-                league.snapshot(version, mine)
+    def after_update(self, version: int, weights: Callable[[], dict[str, ActorWeights]]) -> None:
+        """Snapshot every member's policies when the league's cadence says so (``weights``
+        exports the newest actors; called only then)."""
+        due = [league for league in self.leagues if league.should_snapshot(version)]
+        exported = weights() if due else {}
+        for league in due:
+            league.snapshot(version, {pid: exported[pid] for side in league.sides for pid in side})
 
     def rate_evaluation(self, results: dict[str, dict[str, Any]]) -> None:
         """Elo of each learned policy against the scripted players from an evaluation
