@@ -72,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
     summary = json.loads((args.run / "summary.json").read_text())
     rows = [json.loads(line) for line in (args.run / "metrics.jsonl").read_text().splitlines()]
     result = {
-        "command": " ".join(cmd[1:]),
+        "command": " ".join(cmd[1:]).replace(f.name, "league.yaml"),
+        "config": f"league.yaml: {{league: {{scripted_ratio: {args.scripted_ratio}}}}}",
         "env_version": envs.make("usv").metadata.get("version"),
         "scripted_ratio": args.scripted_ratio,
         "wall_seconds_total": total,
