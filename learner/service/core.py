@@ -28,7 +28,7 @@ from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
 from learner.contract.wire import encode_weights
 from learner.service.league_play import make_league
-from learner.service.records import MetricsSink, NoMetrics, WorkerRecord
+from learner.service.records import MetricsSink, NoMetrics, WorkerRecord, removal_record
 from learner.service.rundir import RunDir
 from learner.service.validate import Rejected, validate_episode
 
@@ -182,24 +182,11 @@ class LearnerCore:
         and was killed, mid-episode; one episode is counted abandoned."""
         with self._lock:
             worker = self.workers.get(worker_id)
-            received = worker.next_index if worker else 0
-            if stats is None or stats.get("error") or "episode_index" not in stats:
-                played = pushed = -1
-                abandoned = 1  # the episode it was playing; what it held unsent is unknown
-            else:
-                played, pushed = int(stats["episodes"]), int(stats["pushed"])
-                abandoned = max(int(stats["episode_index"]) - received, 0)
-            record = {
-                "worker_id": worker_id,
-                "last_episode": "abandoned" if abandoned else "finished",
-                "episodes": played,
-                "pushed": pushed,
-                "abandoned": abandoned,
-            }
+            record = removal_record(worker_id, worker.next_index if worker else 0, stats)
             if worker is not None:
-                worker.incarnation = ""  # as forget(): a later one of that name is no restart
+                worker.incarnation = ""  # a later one of that name is no restart
                 worker.removed = True
-            self.counts["abandoned"] += abandoned
+            self.counts["abandoned"] += record["abandoned"]
             self.removed.append(record)
         return record
 

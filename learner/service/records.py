@@ -55,3 +55,22 @@ class WorkerRecord:
             "last_seen_seconds_ago": now - self.last_seen,
             "removed": self.removed,
         }
+
+
+def removal_record(worker_id: str, received: int, stats: dict[str, Any] | None) -> dict[str, Any]:
+    """How a worker scaled away ended (``Status.removed``): its last episode finished or
+    abandoned, from its ``stop()`` stats and the ``received`` episodes the learner has of
+    it; no stats (it did not answer and was killed mid-episode): one episode abandoned."""
+    if stats is None or stats.get("error") or "episode_index" not in stats:
+        played = pushed = -1
+        abandoned = 1  # the episode it was playing; what it held unsent is unknown
+    else:
+        played, pushed = int(stats["episodes"]), int(stats["pushed"])
+        abandoned = max(int(stats["episode_index"]) - received, 0)
+    return {
+        "worker_id": worker_id,
+        "last_episode": "abandoned" if abandoned else "finished",
+        "episodes": played,
+        "pushed": pushed,
+        "abandoned": abandoned,
+    }
