@@ -74,7 +74,6 @@ from learner.contract.wire import decode_weights, encode_episode, encode_weights
 from learner.service.core import LearnerCore
 from learner.service.rundir import RunDir
 
-ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "throughput.json"
 ENV = "usv"
 MEASUREMENTS = ("tight", "system", "train", "update", "broadcast", "ingest")
@@ -180,20 +179,11 @@ def measure_tight(seconds: float, seed: int) -> dict[str, Any]:
 
 # -- 2, 3. the distributed job --------------------------------------------------
 def start_ray(num_cpus: int) -> None:
-    """A local Ray instance with ``num_cpus`` logical CPUs; workers import from the repo."""
-    import ray
-
+    """A local Ray instance with ``num_cpus`` logical CPUs (``init_ray``, what ``launch()``
+    uses: workers import from the working directory, the repository root)."""
     from learner.service.ray_init import init_ray
 
-    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
-    ray.init(
-        num_cpus=num_cpus,
-        include_dashboard=False,
-        log_to_driver=False,
-        configure_logging=False,
-        runtime_env={"env_vars": {"PYTHONPATH": path}},
-    )
-    init_ray(None)  # what launch() calls: a no-op on the instance started above
+    init_ray(None, num_cpus=num_cpus, dashboard=False)
 
 
 def _wait_names_free(timeout: float = 20.0) -> None:
