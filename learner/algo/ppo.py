@@ -64,13 +64,16 @@ class PPOAlgorithm:
     # -- learning -------------------------------------------------------------
     def update(self, episodes: list[Episode], progress: float = 0.0) -> dict[str, float]:
         batches, stats = self.batches(episodes)
-        lr = self.cfg.lr * (1.0 - progress if self.cfg.lr_schedule == "linear" else 1.0)
+        left = max(1.0 - progress, 0.0)
+        lr = self.cfg.lr * (left if self.cfg.lr_schedule == "linear" else 1.0)
+        ent_coef = self.cfg.ent_coef * (left if self.cfg.ent_schedule == "linear" else 1.0)
         for pid, batch in batches.items():
             for group in self.optims[pid].param_groups:
-                group["lr"] = max(lr, 0.0)
-            for key, value in self.train_batch(pid, batch).items():
+                group["lr"] = lr
+            for key, value in self.train_batch(pid, batch, ent_coef).items():
                 stats[f"{pid}/losses/{key}"] = value
             stats[f"{pid}/charts/learning_rate"] = lr
+            stats[f"{pid}/charts/ent_coef"] = ent_coef
         self.version += 1
         return stats
 
@@ -147,9 +150,13 @@ class PPOAlgorithm:
             batch[key] = batch[key][keep]
         return int(unlikely.sum())
 
-    def train_batch(self, pid: str, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        """The PPO epochs over one policy's batch; the mean losses and statistics."""
+    def train_batch(
+        self, pid: str, batch: dict[str, torch.Tensor], ent_coef: float | None = None
+    ) -> dict[str, float]:
+        """The PPO epochs over one policy's batch (entropy weight ``ent_coef``, default the
+        config's); the mean losses and statistics."""
         cfg = self.cfg
+        ent_coef = cfg.ent_coef if ent_coef is None else ent_coef
         actor, critic, optim = self.actors[pid], self.critics[pid], self.optims[pid]
         n = int(batch[C.OBS].shape[0])
         mb = min(cfg.minibatch_size, n)
@@ -168,7 +175,7 @@ class PPOAlgorithm:
                 )
                 v_loss = value_loss(critic(batch[C.CRITIC_OBS][idx]), batch[C.RETURNS][idx])
                 ent = entropy.mean()
-                loss = pg_loss + cfg.vf_coef * v_loss - cfg.ent_coef * ent
+                loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
                 optim.zero_grad(set_to_none=True)
                 loss.backward()
                 if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's

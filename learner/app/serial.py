@@ -15,7 +15,7 @@ import torch
 
 import envs
 from learner.algo.factory import make_algorithm
-from learner.algo.schedule import BudgetSchedule
+from learner.algo.schedule import TrainSchedule
 from learner.app.summary import (
     periodic_eval,
     progress_bar,
@@ -57,7 +57,7 @@ class SerialTrainer:
             for i in range(cfg.scenes)
         ]
         self.league = make_league(cfg, self.problem.mapping)
-        self.schedule = BudgetSchedule(cfg.steps)
+        self.schedule = TrainSchedule.new(cfg.steps, cfg.time_limit)
         self.env_steps = 0
         self.episodes = 0
         self.rounds = 0
@@ -94,8 +94,8 @@ class SerialTrainer:
         for runner, index in zip(self.runners, state["episode_index"], strict=False):
             runner.episode_index = index
         self.untrained = state.get("untrained")
-        self.schedule = BudgetSchedule.from_state(
-            state.get("schedule"), self.env_steps, self.cfg.steps
+        self.schedule = TrainSchedule.from_state(
+            state.get("schedule"), self.env_steps, self.wall, self.cfg.steps, self.cfg.time_limit
         )
         if self.league and state.get("league"):
             self.league.load_state_dict(state["league"])
@@ -124,7 +124,7 @@ class SerialTrainer:
         episodes = self.collect_round()
         collected = time.perf_counter()
         steps = sum(ep.num_steps for ep in episodes)
-        stats = self.algo.update(episodes, self.schedule.progress(self.env_steps))
+        stats = self.algo.update(episodes, self.schedule.progress(self.env_steps, self.wall))
         if self.league:
             self.league.after_update(self.algo.version, self.algo.actor_weights)
             stats.update(self.league.stats())

@@ -42,6 +42,10 @@ class PPOConfig:
     minibatch_size: int = 256  # transitions per gradient step
     vf_coef: float = 0.5  # value loss weight
     ent_coef: float = 0.01  # entropy bonus weight (keeps exploration alive; was 0)
+    # "linear": the entropy weight annealed to 0 with the lr (ML-Agents' beta_schedule): a
+    # constant 0.01 pushed the Gaussians' sigma past the action range (clipped actions make
+    # a wider sigma nearly free) in long runs; "constant": ent_coef throughout
+    ent_schedule: str = "linear"
     max_grad_norm: float = 0.5  # gradient-norm clip
     # "separate": actor and critic clipped each to max_grad_norm (at initialisation the
     # critic's gradient dominates, and one joint clip scaled the actor's step by 0.2-0.3);
@@ -60,6 +64,7 @@ class PPOConfig:
 
     def check(self) -> None:
         _one_of("ppo.lr_schedule", self.lr_schedule, LR_SCHEDULES)
+        _one_of("ppo.ent_schedule", self.ent_schedule, LR_SCHEDULES)
         _one_of("ppo.ratio_mode", self.ratio_mode, RATIO_MODES)
         _one_of("ppo.critic", self.critic, CRITICS)
         _one_of("ppo.grad_clip", self.grad_clip, ("separate", "joint"))

@@ -22,7 +22,7 @@ from collections import Counter, deque
 from typing import Any
 
 from learner.algo.factory import Algorithm
-from learner.algo.schedule import BudgetSchedule
+from learner.algo.schedule import TrainSchedule
 from learner.contract.config import TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
@@ -75,7 +75,7 @@ class LearnerCore:
         self.failed_workers: dict[str, dict[str, Any]] = {}  # given up on: error, restarts
         self._started = time.monotonic()
         self._wall_before = 0.0
-        self.schedule = BudgetSchedule(cfg.steps)
+        self.schedule = TrainSchedule.new(cfg.steps, cfg.time_limit)
         self.league = make_league(cfg, problem.mapping)  # None: newest against newest
         self._eval_row: dict[str, Any] = {}  # the driver's evaluation, for the next row
         if state is not None:
@@ -235,7 +235,7 @@ class LearnerCore:
             return None
         steps = sum(ep.num_steps for ep in episodes)
         got = time.perf_counter()
-        progress = self.schedule.progress(self.trained_env_steps)
+        progress = self.schedule.progress(self.trained_env_steps, self.wall)
         ingest_only = self.cfg.runtime.ingest_only
         stats = {} if ingest_only else self.algo.update(episodes, progress)
         done = time.perf_counter()
@@ -348,8 +348,10 @@ class LearnerCore:
         self.counts["trained"] = c["episodes"]
         self.rounds = c["rounds"]
         self._wall_before = self.wall = c["wall"]  # a checkpoint before the next round keeps it
-        steps, budget = self.trained_env_steps, self.cfg.steps
-        self.schedule = BudgetSchedule.from_state(state.get("schedule"), steps, budget)
+        steps, cfg = self.trained_env_steps, self.cfg
+        self.schedule = TrainSchedule.from_state(
+            state.get("schedule"), steps, self.wall, cfg.steps, cfg.time_limit
+        )
         if self.league is not None and state.get("league"):
             self.league.load_state_dict(state["league"])
         index = state.get("episode_index", {})

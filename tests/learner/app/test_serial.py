@@ -152,3 +152,26 @@ def test_time_limit_stops_the_run_before_the_budget(tmp_path):
     cfg = _cfg(steps=600_000, time_limit=0.001)  # any round takes longer than a millisecond
     summary = SerialTrainer(cfg, tmp_path, progress=False).train()
     assert summary["updates"] == 1 and summary["env_steps"] < 600_000
+
+
+def test_the_entropy_weight_and_lr_anneal_with_the_schedule_or_stay():
+    import gymnasium as gym
+
+    from learner.algo.ppo import PPOAlgorithm
+    from learner.contract.config import PPOConfig, SelectorConfig
+    from learner.contract.mapping import PolicySpec
+    from tests.support.fixtures import episode, traj
+
+    box = gym.spaces.Box(-1, 1, (2,), np.float32)
+    specs = {p: PolicySpec(p, "boat", box, box, critic_dim=4) for p in ("p0", "p1")}
+    ep = episode(
+        traj("a", "p0", [0, 0, 1.0], True, act_dim=2),
+        traj("b", "p1", [0, 0, 0.0], False, act_dim=2),
+    )
+    for schedule, expected in (("linear", 0.0025), ("constant", 0.01)):
+        cfg = PPOConfig(hidden=8, minibatch_size=4, epochs=1, ent_coef=0.01)
+        cfg.ent_schedule = schedule
+        algo = PPOAlgorithm(specs, None, cfg, SelectorConfig())
+        stats = algo.update([ep], progress=0.75)
+        assert stats["p0/charts/ent_coef"] == pytest.approx(expected)
+        assert stats["p0/charts/learning_rate"] == pytest.approx(3e-4 * 0.25)
