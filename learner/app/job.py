@@ -11,12 +11,18 @@ from typing import Any
 
 import ray
 
-from learner.app.summary import periodic_eval, progress_bar, progress_text
+from learner.app.summary import (
+    log_videos,
+    periodic_eval,
+    periodic_video,
+    progress_bar,
+    progress_text,
+)
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem
 from learner.service.actor import LearnerActor
 from learner.service.autoscale import Autoscaler
-from learner.service.rundir import atomic_write_bytes
+from learner.service.rundir import RunDir, atomic_write_bytes
 from scene_workers.actor import SceneWorkerActor
 
 TOKEN_FILE = "token"
@@ -79,6 +85,9 @@ class Job:
         self._placing: dict[str, Any] = {}  # worker id -> its where() reply, until it comes
         self._evaluation: threading.Thread | None = None
         self._next_eval = cfg.eval_every  # the weights version of the next evaluation
+        self._video: threading.Thread | None = None
+        self._video_run = RunDir(out, tensorboard=False)  # writes tb/videos
+        self._next_video = cfg.video_every  # the weights version of the next video
         self.autoscaler = None
         if rt.autoscale_max:
             self.autoscaler = Autoscaler(
@@ -211,6 +220,7 @@ class Job:
                 if s["done"]:
                     return s
                 self.evaluate_now(s["version"])
+                self.record_video_now(s["version"], s["trained_env_steps"])
                 self.check_workers()
                 if s["target_scenes"] != len(self.workers):
                     self.scale(s["target_scenes"])
@@ -245,8 +255,30 @@ class Job:
         self._evaluation = threading.Thread(target=run, daemon=True, name="evaluation")
         self._evaluation.start()
 
+    def record_video_now(self, version: int, env_steps: int) -> None:
+        """Every ``video_every`` versions: an evaluation episode per side rendered with its
+        HUD, in a thread of the driver, to TensorBoard (the run ``tb/videos``; the learner
+        writes ``tb/``)."""
+        if not self.cfg.video_every or version < self._next_video:
+            return
+        if self._video is not None and self._video.is_alive():
+            return
+        self._next_video = version + self.cfg.video_every
+        _, weights = ray.get(self.learner.actor_weights.remote())
+        problem = build_problem(self.cfg)
+
+        def run() -> None:
+            videos = periodic_video(self.cfg, problem, weights)
+            log_videos(self._video_run, videos, env_steps)
+
+        self._video = threading.Thread(target=run, daemon=True, name="video")
+        self._video.start()
+
     def shutdown(self) -> dict[str, Any]:
         """Let every worker push what it holds, then stop the learner."""
+        if self._video is not None:
+            self._video.join(timeout=120)
+        self._video_run.close()
         self.record_placement(timeout=10.0)
         refs = {
             scene_id: h.stop.remote()

@@ -17,7 +17,9 @@ import envs
 from learner.algo.factory import make_algorithm
 from learner.algo.schedule import BudgetSchedule
 from learner.app.summary import (
+    log_videos,
     periodic_eval,
+    periodic_video,
     progress_bar,
     progress_text,
     scripted_eval,
@@ -150,6 +152,9 @@ class SerialTrainer:
                 self.league.rate_evaluation(results)
                 evaluated.update(self.league.stats())
             row.update(evaluated)
+        if self.cfg.video_every and self.rounds % self.cfg.video_every == 0:
+            videos = periodic_video(self.cfg, self.problem, self.algo.actor_weights())
+            log_videos(self.run, videos, self.env_steps)
         self.run.log(row)
         return row
 

@@ -1,6 +1,6 @@
 """What both drivers print and write about a run: the evaluations against the scripted
-players, ``summary.json`` with the learning-curve PNG, the progress bar and the end-of-run
-table."""
+players (and their videos, to TensorBoard), ``summary.json`` with the learning-curve PNG, the
+progress bar and the end-of-run table."""
 
 from __future__ import annotations
 
@@ -8,10 +8,15 @@ from typing import Any
 
 from learner.contract.config import TrainConfig
 from learner.contract.inference import ActorWeights
-from learner.contract.problem import Problem
+from learner.contract.problem import Problem, has_scripted
 from learner.eval.evaluate import evaluate
+from learner.eval.matchup import Side
 from learner.eval.plots import plot_learning_curve
+from learner.eval.recording import Recording, record_episode
+from learner.eval.video import gif_bytes
 from learner.service.rundir import RunDir
+
+VIDEO_EVERY_FRAME = 2  # evaluation videos keep every 2nd frame, at half the env's frame size
 
 
 def scripted_eval(
@@ -41,6 +46,52 @@ def periodic_eval(
         row[f"eval/{agent}/ci95_low"], row[f"eval/{agent}/ci95_high"] = r["ci95"]
         row[f"eval/{agent}/return"] = r["return_mean"]
     return row, results
+
+
+def periodic_video(
+    cfg: TrainConfig, problem: Problem, weights: dict[str, ActorWeights]
+) -> dict[str, Recording]:
+    """The evaluation's first episode of each agent learned against the scripted others,
+    rendered with its HUD: ``eval/<agent>/video`` (``eval/video``, every agent learned,
+    for an env without scripted players)."""
+    agents = list(problem.mapping.agents)
+    learned = Side("trained", mapping=problem.mapping, weights=weights)
+    size = _half_frame(cfg)
+    if not has_scripted(cfg.env, agents):
+        sides = {a: learned for a in agents}
+        rec = record_episode(
+            cfg.env, cfg.env_config, sides, cfg.seed, 0, VIDEO_EVERY_FRAME, size=size
+        )
+        return {"eval/video": rec}
+    videos = {}
+    for agent in agents:
+        sides = {a: Side("scripted") for a in agents}
+        sides[agent] = learned
+        videos[f"eval/{agent}/video"] = record_episode(
+            cfg.env, cfg.env_config, sides, cfg.seed, 0, VIDEO_EVERY_FRAME, size=size
+        )
+    return videos
+
+
+def log_videos(run: RunDir, videos: dict[str, Recording], env_steps: int) -> None:
+    """Each recording to TensorBoard (the run ``tb/videos``) as an animated GIF."""
+    for tag, rec in videos.items():
+        height, width = rec.frames[0].shape[:2]
+        run.log_video(tag, gif_bytes(rec.frames, rec.fps), (width, height), env_steps)
+
+
+def _half_frame(cfg: TrainConfig) -> tuple[int, int] | None:
+    """Half the env's frame size (``render_width`` x ``render_height``), or None."""
+    import envs
+
+    env = envs.make(cfg.env, **cfg.env_config)
+    try:
+        config = getattr(env, "config", None)
+        if not hasattr(config, "render_width"):
+            return None
+        return (max(64, config.render_width // 2), max(64, config.render_height // 2))
+    finally:
+        env.close()
 
 
 def write_summary(

@@ -228,6 +228,10 @@ class TrainConfig:
     # that matter: against fixed opponents, not self-play returns)
     eval_every: int = 20
     eval_every_episodes: int = 50
+    # every video_every rounds (0: never): one evaluation episode per side against the
+    # scripted players, rendered with its HUD, to TensorBoard as eval/<agent>/video
+    # (an animated GIF in the Images tab, in the run tb/videos)
+    video_every: int = 0
     checkpoint_every: int = 10  # rounds between checkpoints (and one at the end)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     selector: SelectorConfig = field(default_factory=SelectorConfig)
@@ -246,7 +250,14 @@ class TrainConfig:
         _one_of("policy_mapping", self.policy_mapping, ("auto", "kind", "team_kind", "agent"))
         for name in ("scenes", "steps", "steps_per_round", "population"):
             _positive(name, getattr(self, name))
-        for name in ("max_policy_lag", "eval_episodes", "checkpoint_every", "seed", "eval_every"):
+        for name in (
+            "max_policy_lag",
+            "eval_episodes",
+            "checkpoint_every",
+            "seed",
+            "eval_every",
+            "video_every",
+        ):
             _non_negative(name, getattr(self, name))
         _in_unit("scripted_opponents", self.scripted_opponents)
         _non_negative("time_limit", self.time_limit)

@@ -248,8 +248,10 @@ def rollout(
     env, sides: dict[str, Side], env_name: str, seed: int, episode: int = 0, on_step=None
 ) -> dict[str, str]:
     """Play one episode of the match step by step (for trajectory plots and videos):
-    ``on_step(env)`` is called after the reset and after every step; returns the
-    outcome per agent. Same start state as episode ``episode`` of ``play``."""
+    ``on_step(env, actions, ending)`` is called after the reset (``actions`` ``{}``) and
+    after every step with that step's actions; ``ending`` is ``{}`` until the episode is
+    over, then each agent's last ``infos`` (``outcome``, ``success``). Returns the outcome
+    per agent. Same start state as episode ``episode`` of ``play``."""
     from learner.contract.inference import NumpyActor
     from learner.contract.runner import episode_seeds
 
@@ -262,8 +264,9 @@ def rollout(
             player.reset(seed=env_seed)
     obs, _ = env.reset(seed=env_seed)
     if on_step:
-        on_step(env)
+        on_step(env, {}, {})
     outcome: dict[str, str] = {}
+    ending: dict[str, dict[str, Any]] = {}
     while env.agents:
         actions = {}
         for agent in env.agents:
@@ -275,6 +278,10 @@ def rollout(
         for agent, info in infos.items():
             if terms.get(agent) or truncs.get(agent):
                 outcome[agent] = str((info or {}).get("outcome", ""))
+                ending[agent] = {
+                    "outcome": outcome[agent],
+                    "success": bool((info or {}).get("success")),
+                }
         if on_step:
-            on_step(env)
+            on_step(env, actions, ending if not env.agents else {})
     return outcome

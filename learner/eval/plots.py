@@ -227,17 +227,3 @@ def plot_trajectory(
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
-
-
-def write_gif(frames: list, path: str | Path, fps: int = 10) -> Path:
-    """Frames (H, W, 3 uint8) as an animated GIF (Pillow, which matplotlib brings)."""
-    from PIL import Image
-
-    path = Path(path)
-    if not frames:
-        raise ValueError("write_gif: no frames")
-    images = [Image.fromarray(f) for f in frames]
-    images[0].save(
-        path, save_all=True, append_images=images[1:], duration=max(1, round(1000 / fps)), loop=0
-    )
-    return path

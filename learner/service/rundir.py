@@ -4,7 +4,7 @@ and the distributed mode.
     config.yaml        the full, validated config
     metrics.jsonl      one JSON line per update
     checkpoints/       latest.pt (+ ckpt-<version>.pt), written atomically
-    tb/                TensorBoard event files
+    tb/                TensorBoard event files (tb/videos: the evaluation videos)
     summary.json       evaluation against the scripted opponents, at the end
 """
 
@@ -32,6 +32,7 @@ class RunDir:
         self.ckpt_dir = self.path / "checkpoints"
         self.ckpt_dir.mkdir(exist_ok=True)
         self._tb = None
+        self._tb_videos = None
         self._tensorboard = tensorboard
 
     # -- config ---------------------------------------------------------------
@@ -58,6 +59,22 @@ class RunDir:
                 if isinstance(value, int | float) and value is not None:
                     self._tb.add_scalar(key, value, step)
             self._tb.flush()
+
+    def log_video(self, tag: str, gif: bytes, size: tuple[int, int], step: int) -> None:
+        """An animated GIF (``size`` = (width, height)) as a TensorBoard image summary, which
+        the Images tab plays: what ``SummaryWriter.add_video`` writes, encoded by the caller
+        (``add_video`` needs moviepy). Its own writer, the run ``tb/videos``, so that the
+        driver of a distributed run can write it while the learner writes ``tb/``."""
+        from tensorboard.compat.proto.summary_pb2 import Summary
+
+        if self._tb_videos is None:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tb_videos = SummaryWriter(str(self.path / "tb" / "videos"))
+        image = Summary.Image(width=size[0], height=size[1], colorspace=3, encoded_image_string=gif)
+        summary = Summary(value=[Summary.Value(tag=tag, image=image)])
+        self._tb_videos.file_writer.add_summary(summary, int(step))
+        self._tb_videos.flush()
 
     def metrics(self) -> list[dict[str, Any]]:
         path = self.path / "metrics.jsonl"
@@ -114,9 +131,10 @@ class RunDir:
         return json.loads(path.read_text()) if path.exists() else None
 
     def close(self) -> None:
-        if self._tb is not None:
-            self._tb.close()
-            self._tb = None
+        for writer in (self._tb, self._tb_videos):
+            if writer is not None:
+                writer.close()
+        self._tb = self._tb_videos = None
 
 
 def atomic_write_bytes(path: Path, data: bytes, mode: int | None = None) -> None:

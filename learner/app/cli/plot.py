@@ -2,7 +2,7 @@
 
 mpo plot curves mpo='runs/paper/usv_methods/mpo-*' ppo='runs/paper/usv_methods/ppo-*'
 mpo plot trajectory attacker=runs/a defender=runs/b --out traj.png
-mpo plot video runs/a --out episode.gif"""
+mpo plot video runs/a --out episode.mp4        (or .gif; --format says it without the name)"""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from pathlib import Path
 from learner.app.cli.seats import build_seats, match_flags, named_items
 from learner.app.cli.types import non_negative_int, pixels, positive_int
 from learner.contract.config import ConfigError
+from learner.eval.video import FORMATS
 
 
 def add_parser(sub) -> None:
@@ -43,13 +44,22 @@ def add_parser(sub) -> None:
     tr.add_argument("--out", type=Path, default=Path("trajectory.png"))
     tr.add_argument("--size", type=pixels, default=(800, 800))
     tr.add_argument("--title", default="")
-    vi = kinds.add_parser("video", help="one episode rendered offscreen, as a GIF")
+    vi = kinds.add_parser(
+        "video",
+        help="one episode rendered offscreen with its HUD, as MP4 (H.264) or GIF",
+        description="The format is the output's extension (.mp4 or .gif), or --format.",
+    )
     vi.add_argument("seats", nargs="+", metavar="SEAT=SIDE")
     match_flags(vi, episodes=False)
     vi.add_argument("--episode", type=non_negative_int, default=0)
-    vi.add_argument("--out", type=Path, default=Path("episode.gif"))
-    vi.add_argument("--fps", type=positive_int, default=10, help="GIF frames per second (10)")
+    vi.add_argument("--out", type=Path, default=None, help="the file (default episode.mp4)")
+    vi.add_argument("--format", choices=FORMATS, default=None, help="mp4 or gif (by --out)")
+    vi.add_argument(
+        "--fps", type=positive_int, default=None, help="frames per second (default: real time)"
+    )
     vi.add_argument("--every", type=positive_int, default=2, help="keep every Nth frame (2)")
+    vi.add_argument("--size", type=pixels, default=None, help="WIDTHxHEIGHT (the env's)")
+    vi.add_argument("--no-hud", action="store_true", help="frames without the HUD")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,7 +68,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.plot == "curves":
             return cmd_curves(args)
-        return cmd_episode_plot(args)
+        if args.plot == "video":
+            return cmd_video(args)
+        return cmd_trajectory(args)
     except SideError as err:
         raise ConfigError(str(err)) from None
 
@@ -98,30 +110,58 @@ def cmd_curves(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_episode_plot(args: argparse.Namespace) -> int:
+def video_out(out: Path | None, fmt: str | None) -> tuple[Path, str]:
+    """The file and format of ``mpo plot video``: ``--out`` and ``--format`` must agree; a
+    missing extension takes the format's, a missing ``--out`` is ``episode.<format>``."""
+    from learner.eval.video import video_format
+
+    if out is None:
+        out = Path(f"episode.{fmt or 'mp4'}")
+    elif not out.suffix and fmt is not None:
+        out = out.with_suffix(f".{fmt}")
+    try:
+        return out, video_format(out, fmt)
+    except ValueError as err:
+        raise ConfigError(f"--out: {err}") from None
+
+
+def cmd_video(args: argparse.Namespace) -> int:
+    from learner.eval.recording import record_episode
+    from learner.eval.video import write_video
+
+    out, fmt = video_out(args.out, args.format)  # before anything plays
+    env, env_config, seats = build_seats(args.seats, args.others, args.env, args.member)
+    rec = record_episode(
+        env,
+        env_config,
+        seats,
+        args.seed,
+        args.episode,
+        every=args.every,
+        hud=not args.no_hud,
+        size=args.size,
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_video(rec.frames, out, args.fps or rec.fps, fmt)
+    summary = ", ".join(f"{a}: {seats[a].label} -> {rec.outcome.get(a, '?')}" for a in seats)
+    print(f"written: {out} ({fmt}, {len(rec.frames)} frames, {rec.steps} steps; {summary})")
+    return 0
+
+
+def cmd_trajectory(args: argparse.Namespace) -> int:
     import envs
     from learner.eval.matchup import rollout
 
     env, env_config, seats = build_seats(args.seats, args.others, args.env, args.member)
-    video = args.plot == "video"
-    instance = envs.make(
-        env, **({**env_config, "render_mode": "rgb_array"} if video else env_config)
-    )
+    instance = envs.make(env, **env_config)
     try:
-        if not video and not hasattr(instance, "positions"):
+        if not hasattr(instance, "positions"):
             raise ConfigError(f"plot trajectory: env {env} has no positions() to plot")
-        frames: list = []
         paths: dict[str, list] = {a: [] for a in instance.possible_agents}
-        step = [0]
 
-        def record(e) -> None:
-            if video:
-                if step[0] % args.every == 0:
-                    frames.append(e.render())
-            else:
-                for agent, xy in e.positions().items():
-                    paths[agent].append(xy)
-            step[0] += 1
+        def record(e, actions: dict, ending: dict) -> None:
+            for agent, xy in e.positions().items():
+                paths[agent].append(xy)
 
         outcome = rollout(instance, seats, env, args.seed, args.episode, record)
         layout = instance.plot_layout() if hasattr(instance, "plot_layout") else {}
@@ -129,12 +169,6 @@ def cmd_episode_plot(args: argparse.Namespace) -> int:
         instance.close()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     summary = ", ".join(f"{a}: {seats[a].label} -> {outcome.get(a, '?')}" for a in seats)
-    if video:
-        from learner.eval.plots import write_gif
-
-        write_gif(frames, args.out, args.fps)
-        print(f"written: {args.out} ({len(frames)} frames; {summary})")
-        return 0
     from learner.eval.plots import plot_trajectory
 
     title = args.title or f"{env} episode {args.episode} (seed {args.seed})\n{summary}"

@@ -53,6 +53,12 @@ def add_parser(sub) -> None:
         help="evaluation episodes per agent at the start and the end",
     )
     train.add_argument(
+        "--video-every",
+        type=non_negative_int,
+        metavar="ROUNDS",
+        help="an evaluation video per side to TensorBoard every ROUNDS rounds (default 0: off)",
+    )
+    train.add_argument(
         "--address",
         help="Ray cluster address (auto: the running cluster); default: an embedded local Ray",
     )
@@ -99,6 +105,7 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
         "time_limit": args.time_limit,
         "seed": args.seed,
         "eval_episodes": args.eval_episodes,
+        "video_every": args.video_every,
     }
     data = merge(data, {k: v for k, v in flags.items() if v is not None})
     if args.learner_gpus is not None:
