@@ -10,9 +10,10 @@ plays, renders or writes files (``learner.eval.recording`` plays and renders,
 - soccer: the step, the score, each player's action by name, and the outcome;
 - any other env: the step and each agent's action.
 
-``draw_hud(frame, lines, banner)`` draws the lines on a translucent band at the top and
-the banner (the outcome) across the bottom; text is rasterised with Pillow's built-in
-font, scaled to the frame's size.
+``draw_hud(frame, lines, banner, above)`` draws the lines on a translucent band at the
+top-left (or, ``above``, on a strip added above the frame, so that they hide none of the
+play: soccer's goals are at the frame's sides) and the banner (the outcome) across the
+bottom; text is rasterised with Pillow's built-in font, scaled to the frame's size.
 """
 
 from __future__ import annotations
@@ -45,6 +46,16 @@ class HudLine:
     colour: tuple[int, int, int] = WHITE
 
 
+@dataclass(frozen=True)
+class Hud:
+    """What one frame shows: ``lines``, the ``banner`` (the outcome; ``""`` while the
+    episode runs), and where the lines go (``above``: on a strip above the frame)."""
+
+    lines: list[HudLine]
+    banner: str = ""
+    above: bool = False
+
+
 # -- what to show --------------------------------------------------------------------------
 def hud_text(
     env_name: str,
@@ -52,11 +63,10 @@ def hud_text(
     step: int,
     actions: dict[str, Any],
     ending: dict[str, dict[str, Any]] | None = None,
-) -> tuple[list[HudLine], str]:
-    """The HUD lines and the banner (``""`` while the episode runs) of one frame: ``step``
-    decision steps done, ``actions`` the actions of that step (``{}`` at the reset),
-    ``ending`` once the episode is over: each agent's ``{"outcome": str, "success": bool}``
-    (its last ``infos``)."""
+) -> Hud:
+    """The HUD of one frame: ``step`` decision steps done, ``actions`` the actions of that
+    step (``{}`` at the reset), ``ending`` once the episode is over: each agent's
+    ``{"outcome": str, "success": bool}`` (its last ``infos``)."""
     ending = ending or {}
     if env_name == "usv":
         return _usv(env, step, actions, ending)
@@ -65,10 +75,10 @@ def hud_text(
     lines = [HudLine(f"step {step}")]
     lines += [HudLine(f"{a}: {_fmt_action(actions[a])}") for a in sorted(actions)]
     banner = ", ".join(f"{a}: {e.get('outcome', '')}" for a, e in sorted(ending.items()))
-    return lines, banner
+    return Hud(lines, banner)
 
 
-def _usv(env, step: int, actions: dict, ending: dict) -> tuple[list[HudLine], str]:
+def _usv(env, step: int, actions: dict, ending: dict) -> Hud:
     from envs.usv.actions import throttle
 
     cfg = env.config
@@ -97,29 +107,32 @@ def _usv(env, step: int, actions: dict, ending: dict) -> tuple[list[HudLine], st
         winners = [a for a in env.possible_agents if ending.get(a, {}).get("success")]
         name = str(next(iter(ending.values())).get("outcome", "")).replace("_", " ")
         banner = f"{name}: {' and '.join(winners)} wins" if winners else f"{name}: no winner"
-    return lines, banner
+    return Hud(lines, banner)
 
 
-def _soccer(env, step: int, actions: dict, ending: dict) -> tuple[list[HudLine], str]:
+def _soccer(env, step: int, actions: dict, ending: dict) -> Hud:
     blue = int(ending.get("blue_striker", {}).get("outcome") == "scored")
     red = int(ending.get("red_striker", {}).get("outcome") == "scored")
-    lines = [
-        HudLine(f"step {step}/{env.config.max_steps}"),
-        HudLine(f"blue {blue} - {red} red"),
-    ]
-    for agent in env.possible_agents:
-        kind = env.agent_kind(agent)
-        name = "-"
-        if agent in actions:
-            index = int(np.asarray(actions[agent]).reshape(-1)[0])
-            names = SOCCER_ACTIONS.get(kind, ())
-            name = names[index] if 0 <= index < len(names) else str(index)
-        lines.append(HudLine(f"{agent:<13}{name}", AGENT_COLOURS.get(agent, WHITE)))
+    lines = [HudLine(f"step {step}/{env.config.max_steps}    blue {blue} - {red} red")]
+    for team in ("blue", "red"):
+        moves = []
+        for agent in env.possible_agents:
+            if env.agent_team(agent) != team:
+                continue
+            kind, name = env.agent_kind(agent), "-"
+            if agent in actions:
+                index = int(np.asarray(actions[agent]).reshape(-1)[0])
+                names = SOCCER_ACTIONS.get(kind, ())
+                name = names[index] if 0 <= index < len(names) else str(index)
+            moves.append(f"{kind} {name:<10}")
+        lines.append(
+            HudLine(f"{team:<5} {'  '.join(moves)}".rstrip(), AGENT_COLOURS[f"{team}_goalie"])
+        )
     banner = ""
     if ending:
         banner = "goal for blue" if blue else "goal for red" if red else "time up, no goal"
         banner += f"  (blue {blue} - {red} red)"
-    return lines, banner
+    return Hud(lines, banner, above=True)
 
 
 def _fmt_action(action: Any) -> str:
@@ -130,9 +143,12 @@ def _fmt_action(action: Any) -> str:
 
 
 # -- drawing -------------------------------------------------------------------------------
-def draw_hud(frame: np.ndarray, lines: list[HudLine], banner: str = "") -> np.ndarray:
-    """A copy of ``frame`` with ``lines`` on a translucent dark band at the top-left and
-    ``banner`` (if any) on a band across the bottom; the text scales with the frame."""
+def draw_hud(
+    frame: np.ndarray, lines: list[HudLine], banner: str = "", above: bool = False
+) -> np.ndarray:
+    """A copy of ``frame`` with ``lines`` on a translucent dark band at the top-left (or,
+    ``above``, on a dark strip added above the frame: the result is taller) and ``banner``
+    (if any) on a band across the bottom; the text scales with the frame."""
     from PIL import Image, ImageDraw
 
     if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
@@ -141,21 +157,26 @@ def draw_hud(frame: np.ndarray, lines: list[HudLine], banner: str = "") -> np.nd
     size = max(9, round(min(width, height) / 32), round(width / 44))
     font = _font(size)
     pad, step = max(2, size // 3), round(size * 1.25)
+    band_h = 2 * pad + step * len(lines) if lines else 0
     out = frame.astype(np.float32)
-    if lines:
+    if above and lines:
+        strip = np.full((band_h + (band_h % 2), width, 3), 20.0, np.float32)  # even height
+        out = np.concatenate([strip, out])
+    elif lines:
         band_w = min(width, 2 * pad + max(_text_width(font, ln.text) for ln in lines))
-        _darken(out, 0, 0, band_w, 2 * pad + step * len(lines))
+        _darken(out, 0, 0, band_w, band_h)
     if banner:
         big = _font(round(size * 1.5))
         bh = round(size * 1.5 * 1.25) + 2 * pad
-        _darken(out, 0, height - bh, width, height, 0.7)
+        _darken(out, 0, out.shape[0] - bh, width, out.shape[0], 0.7)
     image = Image.fromarray(out.round().astype(np.uint8))
     draw = ImageDraw.Draw(image)
     for i, line in enumerate(lines):
         draw.text((pad, pad + i * step), line.text, fill=line.colour, font=font)
     if banner:
         tw = _text_width(big, banner)
-        draw.text((max(pad, (width - tw) // 2), height - bh + pad), banner, fill=WHITE, font=big)
+        y = out.shape[0] - bh + pad
+        draw.text((max(pad, (width - tw) // 2), y), banner, fill=WHITE, font=big)
     return np.asarray(image)
 
 

@@ -54,7 +54,8 @@ def record_episode(
         if step[0] % every == 0 or ending:
             frame = e.render()
             if hud:
-                frame = draw_hud(frame, *hud_text(env_name, e, step[0], actions, ending))
+                shown = hud_text(env_name, e, step[0], actions, ending)
+                frame = draw_hud(frame, shown.lines, shown.banner, shown.above)
             frames.append(frame)
 
     try:

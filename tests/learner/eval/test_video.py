@@ -74,12 +74,11 @@ def test_usv_hud_names_the_step_the_actions_and_the_distances():
     env = envs.make("usv")
     try:
         env.reset(seed=3)
-        lines, banner = hud_text("usv", env, 0, {})
-        assert lines[0].text == "step 0/1000" and banner == ""
+        hud = hud_text("usv", env, 0, {})
+        assert hud.lines[0].text == "step 0/1000" and hud.banner == "" and not hud.above
         actions = {"attacker": np.array([1.0, -0.5]), "defender": np.array([-1.0, 1.0])}
         env.step(actions)
-        lines, banner = hud_text("usv", env, 1, actions)
-        text = [ln.text for ln in lines]
+        text = [ln.text for ln in hud_text("usv", env, 1, actions).lines]
         assert text[0] == "step 1/1000"
         # throttle 100 % and rudder -0.5 x 40 = -20 deg; the defender 0.2 floor and +40 deg
         assert "throttle 100%" in text[1] and "rudder -20 deg" in text[1]
@@ -91,30 +90,38 @@ def test_usv_hud_names_the_step_the_actions_and_the_distances():
             "attacker": {"outcome": "out_of_bounds", "success": False},
             "defender": {"outcome": "out_of_bounds", "success": True},
         }
-        _, banner = hud_text("usv", env, 2, actions, ending)
-        assert banner == "out of bounds: defender wins"
+        assert hud_text("usv", env, 2, actions, ending).banner == "out of bounds: defender wins"
     finally:
         env.close()
 
 
-def test_soccer_hud_names_the_score_and_the_actions():
+def test_soccer_hud_names_the_score_and_the_actions_above_the_pitch():
     env = envs.make("soccer")
     try:
         env.reset(seed=0)
         actions = {"blue_goalie": 1, "blue_striker": 3, "red_goalie": 0, "red_striker": 6}
-        lines, banner = hud_text("soccer", env, 7, actions)
-        text = [ln.text for ln in lines]
-        assert text[:2] == ["step 7/1000", "blue 0 - 0 red"] and banner == ""
-        assert text[2].split() == ["blue_goalie", "forward"]
-        assert text[3].split() == ["blue_striker", "turn", "left"]
-        assert text[5].split() == ["red_striker", "right"]
+        hud = hud_text("soccer", env, 7, actions)
+        text = [ln.text.split() for ln in hud.lines]
+        assert text[0] == ["step", "7/1000", "blue", "0", "-", "0", "red"]
+        assert text[1] == ["blue", "goalie", "forward", "striker", "turn", "left"]
+        assert text[2] == ["red", "goalie", "noop", "striker", "right"]
+        assert hud.banner == "" and hud.above
         ending = {a: {"outcome": "conceded", "success": False} for a in actions}
         ending["red_striker"] = {"outcome": "scored", "success": True}
-        lines, banner = hud_text("soccer", env, 8, actions, ending)
-        assert lines[1].text == "blue 0 - 1 red"
-        assert banner.startswith("goal for red")
+        hud = hud_text("soccer", env, 8, actions, ending)
+        assert hud.lines[0].text.endswith("blue 0 - 1 red")
+        assert hud.banner.startswith("goal for red")
     finally:
         env.close()
+
+
+def test_a_hud_above_the_frame_adds_a_strip_and_hides_nothing():
+    frame = np.random.default_rng(0).integers(0, 255, (90, 160, 3), dtype=np.uint8)
+    out = draw_hud(frame, [HudLine("step 3"), HudLine("blue goalie noop")], above=True)
+    strip = out.shape[0] - frame.shape[0]
+    assert strip > 0 and strip % 2 == 0 and out.shape[1:] == frame.shape[1:]
+    assert np.array_equal(out[strip:], frame)  # the frame itself, whole, below the strip
+    assert (out[:strip].max(axis=2) > 200).sum() > 20  # white text on the strip
 
 
 # -- the files -----------------------------------------------------------------------------
