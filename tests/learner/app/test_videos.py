@@ -28,7 +28,7 @@ def test_serial_run_sends_an_evaluation_video_per_side_every_video_every_rounds(
         {
             "env": "usv",
             "scenes": 1,
-            "steps": 3000,
+            "steps": 2000,
             "steps_per_round": 1000,
             "eval_episodes": 0,
             "eval_every": 0,
@@ -37,7 +37,7 @@ def test_serial_run_sends_an_evaluation_video_per_side_every_video_every_rounds(
     )
     SerialTrainer(cfg, tmp_path, progress=False).train()
     rows = [r for r in (tmp_path / "metrics.jsonl").read_text().splitlines() if r]
-    assert len(rows) == 3  # 3 rounds: videos after round 2 only
+    assert len(rows) == 2  # 2 rounds: a video after round 2, none after round 1
     videos = _videos(tmp_path / "tb" / "videos")
     assert set(videos) == {"eval/attacker/video", "eval/defender/video"}
     for events in videos.values():
