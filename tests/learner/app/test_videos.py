@@ -63,3 +63,29 @@ def test_train_flag_sets_video_every():
 
     args = build_parser().parse_args(["train", "--serial", "--video-every", "5"])
     assert load_config(args).video_every == 5
+
+
+@pytest.mark.ray
+@pytest.mark.slow
+def test_distributed_run_writes_the_videos_from_the_driver(ray_session, tmp_path):
+    """The driver renders them (the learner actor writes tb/), every video_every versions."""
+    from learner.app.distributed import launch
+
+    cfg = TrainConfig.from_dict(
+        {
+            "env": "usv",
+            "scenes": 1,
+            "steps": 8000,
+            "steps_per_round": 2000,
+            "eval_episodes": 0,
+            "eval_every": 0,
+            "video_every": 1,
+        }
+    )
+    summary = launch(cfg, tmp_path, progress=False)
+    videos = _videos(tmp_path / "tb" / "videos")
+    assert set(videos) == {"eval/attacker/video", "eval/defender/video"}
+    steps = [e.step for e in videos["eval/attacker/video"]]
+    assert 1 <= len(steps) <= summary["updates"]  # at most one per version
+    assert steps == sorted(steps) and 0 < steps[0] <= summary["env_steps"]
+    assert not _videos(tmp_path / "tb")
