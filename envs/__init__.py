@@ -83,6 +83,9 @@ def scripted(name: str, agent: str, **kwargs: Any):
 def validate_name(name: str) -> None:
     """Raise ``ValueError`` if ``name`` is not an env ``make`` can build."""
     if isinstance(name, str) and name.startswith("gym:"):
+        from envs.gym_scene import check_id
+
+        check_id(name[len("gym:") :])
         return
     if isinstance(name, str) and ":" in name:
         _factory(name)

@@ -4,6 +4,10 @@ The agent is ``agent`` of kind ``agent``; ``infos["agent"]["success"]`` is the
 wrapped env's own ``info["success"]`` (or ``info["is_success"]``) when it
 reports one, else False. Used to check the PPO core on standard tasks
 (``mpo train --serial --env gym:CartPole-v1``).
+
+An env id gymnasium does not know, or one whose code needs a package that is not
+installed (gymnasium's Box2D envs without ``box2d``, say), is a ``ValueError`` with one
+line naming the id and the package (``check_id``, run when a config is checked).
 """
 
 from __future__ import annotations
@@ -17,6 +21,27 @@ from pettingzoo import ParallelEnv
 AGENT = "agent"
 
 
+def _missing(env_id: str, err: ImportError) -> ValueError:
+    name = (err.name or str(err)).split(".")[0]
+    return ValueError(
+        f"env: gymnasium env {env_id!r} needs the Python package {name!r}, which is not "
+        f"installed (pip install {name}, or the gymnasium extra that has it)"
+    )
+
+
+def check_id(env_id: str) -> None:
+    """Raise ``ValueError`` (one line) unless gymnasium knows ``env_id`` and can import its
+    code, without building the env."""
+    try:
+        spec = gym.spec(env_id)
+        if isinstance(spec.entry_point, str):
+            gym.envs.registration.load_env_creator(spec.entry_point)
+    except gym.error.Error as err:
+        raise ValueError(f"env: cannot make gymnasium env {env_id!r}: {err}") from None
+    except ImportError as err:
+        raise _missing(env_id, err) from None
+
+
 class GymScene(ParallelEnv):
     metadata = {"name": "gym_scene", "render_modes": ["rgb_array"]}
 
@@ -25,6 +50,8 @@ class GymScene(ParallelEnv):
             self._env = gym.make(env_id, render_mode=render_mode, **kwargs)
         except gym.error.Error as err:
             raise ValueError(f"env: cannot make gymnasium env {env_id!r}: {err}") from None
+        except ImportError as err:
+            raise _missing(env_id, err) from None
         obs_space = self._env.observation_space
         if not isinstance(obs_space, gym.spaces.Box):
             raise ValueError(f"env: {env_id!r} needs a Box observation space, got {obs_space}")

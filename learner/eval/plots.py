@@ -16,32 +16,43 @@ def plot_learning_curve(
 ) -> Path:
     """Mean episode return and success rate per policy in its training games against env
     steps, and, when the run evaluated during training, each agent's success rate against
-    the scripted players with its 95 % band (``scripted``: their own rates, as lines)."""
+    the scripted players with its 95 % band (``scripted``: their own rates, as lines).
+
+    No success panel when no training episode of the run succeeded: an env that reports
+    no success (gymnasium's MuJoCo tasks, say) would draw an empty one; the return
+    panel's title says so instead."""
     path = Path(path)
     agents = sorted(
         {k.split("/")[1] for r in rows for k in r if k.startswith("eval/") and "success" in k}
     )
-    panels = 3 if agents else 2
-    fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 4), dpi=100)
-    ax_r, ax_s = axes[0], axes[1]
     steps = [r["charts/env_steps"] for r in rows]
     pids = sorted(
         {k.split("/")[0] for r in rows for k in r if k.endswith("/charts/episodic_return")}
     )
+    succeeded = any(
+        r.get(f"{pid}/charts/success_rate") or 0 for r in rows for pid in pids
+    )  # None, 0 and absent alike: no success seen
+    panels = 1 + succeeded + bool(agents)
+    fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 4), dpi=100, squeeze=False)
+    axes = list(axes[0])
+    ax_r = axes[0]
     for pid in pids:
-        ret = [r.get(f"{pid}/charts/episodic_return") for r in rows]
-        suc = [r.get(f"{pid}/charts/success_rate") for r in rows]
-        ax_r.plot(steps, ret, label=pid)
-        ax_s.plot(steps, [100 * s if s is not None else None for s in suc], label=pid)
-    ax_r.set(xlabel="env steps", ylabel="mean episode return", title="return (self-play)")
-    ax_s.set(
-        xlabel="env steps",
-        ylabel="success rate (%)",
-        title="success rate (self-play)",
-        ylim=(-2, 102),
-    )
+        ax_r.plot(steps, [r.get(f"{pid}/charts/episodic_return") for r in rows], label=pid)
+    title = "return (self-play)" if succeeded else "return (self-play; no episode succeeded)"
+    ax_r.set(xlabel="env steps", ylabel="mean episode return", title=title)
+    if succeeded:
+        ax_s = axes[1]
+        for pid in pids:
+            suc = [r.get(f"{pid}/charts/success_rate") for r in rows]
+            ax_s.plot(steps, [100 * s if s is not None else None for s in suc], label=pid)
+        ax_s.set(
+            xlabel="env steps",
+            ylabel="success rate (%)",
+            title="success rate (self-play)",
+            ylim=(-2, 102),
+        )
     if agents:
-        _eval_panel(axes[2], rows, agents, scripted or {})
+        _eval_panel(axes[-1], rows, agents, scripted or {})
     for ax in axes:
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:

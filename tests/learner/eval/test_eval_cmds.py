@@ -261,3 +261,31 @@ def test_learning_curve_draws_the_evaluation_against_the_scripted_players(tmp_pa
     three = plot_learning_curve(rows, tmp_path / "three.png", {"attacker": {"success_rate": 0.6}})
     assert Image.open(two).size == (1100, 400)
     assert Image.open(three).size == (1650, 400)
+
+
+def test_learning_curve_has_no_success_panel_when_nothing_succeeded(tmp_path):
+    """gym:InvertedPendulum-v5 reports no success: its curve is the return alone (and the
+    evaluation panel where the run has one), not an empty success panel."""
+    from PIL import Image
+
+    from learner.eval.plots import plot_learning_curve
+
+    rows = [
+        {
+            "charts/env_steps": 1000 * i,
+            "agent/charts/episodic_return": float(i),
+            "agent/charts/success_rate": 0.0,
+        }
+        for i in range(1, 6)
+    ]
+    rows[1]["agent/charts/success_rate"] = None  # a row without the rate counts alike
+    alone = plot_learning_curve(rows, tmp_path / "alone.png")
+    assert Image.open(alone).size == (550, 400)
+    rows[2].update(
+        {"eval/agent/success_rate": 0.0, "eval/agent/ci95_low": 0.0, "eval/agent/ci95_high": 0.1}
+    )
+    with_eval = plot_learning_curve(rows, tmp_path / "with_eval.png")
+    assert Image.open(with_eval).size == (1100, 400)
+    rows[4]["agent/charts/success_rate"] = 0.2  # one success: the panel is back
+    back = plot_learning_curve(rows, tmp_path / "back.png")
+    assert Image.open(back).size == (1650, 400)
