@@ -264,6 +264,9 @@ class SceneClient:
                 backoff.wait(self.stop_event)
         return 0
 
+    def _stopping(self) -> bool:
+        return self.stop_event.is_set() or self.finish.is_set()
+
     def _wait_if_paused(self) -> None:
         with self._lock:
             while (
@@ -295,7 +298,15 @@ class SceneClient:
             return {}
 
     def run(self) -> dict[str, Any]:
-        """Play and push episodes until the learner says the run is done, or ``stop()``."""
+        """Play and push episodes until the learner says the run is done, or ``stop()``.
+        First wait (``connect_timeout``) for the learner's health service to say SERVING:
+        ``LearnerUnavailable`` if it does not; NOT_SERVING (its run is over) or a stop
+        meanwhile: play nothing."""
+        if not self.client.wait_serving(self.connect_timeout, self._stopping):
+            log.info("%s: stopped, or the learner is not serving", self.worker_id)
+            self.done.set()
+            self.client.close()
+            return dict(self.stats)
         self.runner.episode_index = self._start_index()
         threads = [
             threading.Thread(target=self._weights_loop, daemon=True, name="weights"),

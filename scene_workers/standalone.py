@@ -28,7 +28,7 @@ from typing import Any
 import grpc
 
 import envs
-from learner.contract.client import LearnerClient
+from learner.contract.client import LearnerClient, LearnerUnavailable
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem, opponent_pool, scripted_factory
 from learner.contract.seating import Seating
@@ -160,6 +160,7 @@ class SceneHost:
         env = envs.make(self.env_name, **self.env_config)
         probe = LearnerClient(self.address, self.token, self.tls_ca)
         try:
+            self._wait_serving(probe)
             msg = first_weights(probe, self.worker_id, self.connect_timeout, self._stopping)
             version, served, done = decode_weights(msg)
             mode, population = fit_mapping(env, self.env_name, served)
@@ -191,6 +192,21 @@ class SceneHost:
             connect_timeout=self.connect_timeout,
         )
         self.policies = dict(self.client.runner.policy_of)
+
+    def _wait_serving(self, probe: LearnerClient) -> None:
+        """Wait for the learner's health service to say SERVING (``LearnerRefused``, one
+        line, when it does not in ``connect_timeout`` seconds or says NOT_SERVING)."""
+        try:
+            serving = probe.wait_serving(self.connect_timeout, self._stopping.is_set)
+        except LearnerUnavailable as err:
+            raise LearnerRefused(str(err)) from None
+        if self._stopping.is_set():
+            raise LearnerRefused(f"stopped while waiting for the learner at {self.address}")
+        if not serving:
+            raise LearnerRefused(
+                f"the learner at {self.address} is not serving (NOT_SERVING): its run is "
+                "over or it is stopping"
+            )
 
     def _episode_ended(self) -> None:
         self._finished += 1

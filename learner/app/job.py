@@ -12,6 +12,7 @@ from typing import Any
 import ray
 
 from learner.app.summary import periodic_eval, progress_bar, progress_text
+from learner.contract.client import ADDRESS_FILE, OPERATOR_TOKEN_FILE, TOKEN_FILE
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem
 from learner.service.actor import LearnerActor
@@ -19,15 +20,13 @@ from learner.service.autoscale import Autoscaler
 from learner.service.rundir import atomic_write_bytes
 from scene_workers.actor import SceneWorkerActor
 
-TOKEN_FILE = "token"
-ADDRESS_FILE = "learner_address"  # host:port of the running learner, for mpo status / scale
 
-
-def run_token(run_dir: Path) -> str:
-    """The run's gRPC token: made once, kept in the run directory with mode 0600."""
+def run_token(run_dir: Path, name: str = TOKEN_FILE) -> str:
+    """A token of the run (``TOKEN_FILE`` or ``OPERATOR_TOKEN_FILE``): made once, kept in
+    the run directory with mode 0600 (an empty file gets a new one)."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    path = run_dir / TOKEN_FILE
-    if path.exists():
+    path = run_dir / name
+    if path.exists() and path.read_text().strip():
         return path.read_text().strip()
     token = secrets.token_urlsafe(32)
     atomic_write_bytes(path, token.encode(), mode=0o600)
@@ -54,6 +53,7 @@ class Job:
         self.cfg = cfg
         self.out = out
         self.token = run_token(out)
+        self.operator_token = run_token(out, OPERATOR_TOKEN_FILE)
         rt = cfg.runtime
         if rt.learner_gpus > 0 and device == "cpu":
             device = "cuda"
@@ -68,7 +68,14 @@ class Job:
         self.learner = (
             ray.remote(LearnerActor)
             .options(**options)
-            .remote(cfg.to_dict(), str(out.resolve()), self.token, resume, device)
+            .remote(
+                cfg.to_dict(),
+                str(out.resolve()),
+                self.token,
+                resume,
+                device,
+                operator_token=self.operator_token,
+            )
         )
         self.address = ray.get(self.learner.address.remote())
         atomic_write_bytes(out / ADDRESS_FILE, self.address.encode())

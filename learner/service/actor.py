@@ -20,7 +20,13 @@ from learner.service.server import serve
 
 class LearnerActor:
     def __init__(
-        self, cfg_dict: dict[str, Any], run_dir: str, token: str, resume: bool, device: str = "cpu"
+        self,
+        cfg_dict: dict[str, Any],
+        run_dir: str,
+        token: str,
+        resume: bool,
+        device: str = "cpu",
+        operator_token: str = "",
     ):
         import torch
 
@@ -40,7 +46,14 @@ class LearnerActor:
         self.core.place("learner", where())
         rt = self.cfg.runtime
         self.server, self.port = serve(
-            self.core, token, rt.host, rt.port, rt.max_episode_bytes, rt.tls_cert, rt.tls_key
+            self.core,
+            token,
+            rt.host,
+            rt.port,
+            rt.max_episode_bytes,
+            rt.tls_cert,
+            rt.tls_key,
+            operator_token=operator_token,
         )
         self._stop = threading.Event()
         self._thread = threading.Thread(
@@ -79,7 +92,9 @@ class LearnerActor:
         return self.core.remove_worker(worker_id, stats)
 
     def shutdown(self) -> dict[str, Any]:
-        """Stop training, write a last checkpoint, close the server."""
+        """Drain (health NOT_SERVING), stop training, write a last checkpoint, close the
+        server."""
+        self.server.drain()
         self.core.stop()
         self._stop.set()
         self._thread.join(timeout=120)

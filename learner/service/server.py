@@ -1,13 +1,17 @@
 """The learner's gRPC service: a thin shell around ``LearnerCore``.
 
-Every call must carry ``authorization: Bearer <run token>``; the server binds to
-127.0.0.1 unless told otherwise and serves TLS when given a certificate. The
-weights stream sends the bytes the core serialised once per version.
+Every call must carry ``authorization: Bearer <token>``: the scene token for the scene
+calls and the status, the operator token for the control calls (``learner.service.access``);
+the standard health service (``learner.service.health``) needs none. The server binds to
+127.0.0.1 unless told otherwise and serves TLS when given a certificate. The weights
+stream sends the bytes the core serialised once per version.
 
 A refused push ends its call with one status, and its reason is counted
 (``rejected_by_reason``) and starts the status details (``"reason: ..."``):
 
 - ``UNAUTHENTICATED``: missing or wrong token (``unauthenticated``);
+- ``PERMISSION_DENIED``: the scene token on a control call, ``Scale`` or ``Checkpoint``
+  (``permission_denied``);
 - ``RESOURCE_EXHAUSTED``: an episode over ``max_episode_bytes`` (``too_large``); one over
   gRPC's own cap (twice that, plus 1 MiB) is refused by gRPC before it reaches us, uncounted;
 - ``INVALID_ARGUMENT``: bytes that are no ``Episode`` (``undecodable``), arrays that do not
@@ -17,46 +21,21 @@ A refused push ends its call with one status, and its reason is counted
 
 from __future__ import annotations
 
-import hmac
 import logging
 from concurrent import futures
 
 import grpc
 
-from learner.contract.client import AUTH_HEADER
+from learner.contract.client import LEARNER_SERVICE
 from learner.contract.wire import WireError, decode_episode, parse_episode
+from learner.service.access import Access
 from learner.service.core import LearnerCore
+from learner.service.health import LearnerHealth
 from learner.service.validate import Rejected
 from protos import mpo_pb2 as pb
 
 log = logging.getLogger(__name__)
-SERVICE = "mpo.v1.Learner"
-
-
-class _Auth(grpc.ServerInterceptor):
-    """Refuse any call without the run's token (UNAUTHENTICATED), and count it."""
-
-    def __init__(self, token: str, core: LearnerCore):
-        self._expected = f"Bearer {token}".encode()
-        self._core = core
-
-        def deny(request, context):
-            context.abort(
-                grpc.StatusCode.UNAUTHENTICATED, "unauthenticated: missing or wrong run token"
-            )
-
-        self._deny_unary = grpc.unary_unary_rpc_method_handler(deny)
-        self._deny_stream = grpc.stream_unary_rpc_method_handler(deny)
-
-    def intercept_service(self, continuation, details):
-        meta = dict(details.invocation_metadata or ())
-        given = str(meta.get(AUTH_HEADER, "")).encode()
-        if hmac.compare_digest(given, self._expected):
-            return continuation(details)
-        self._core.count_reject("unauthenticated")
-        if details.method.endswith("/PushEpisodes"):
-            return self._deny_stream
-        return self._deny_unary
+SERVICE = LEARNER_SERVICE
 
 
 class LearnerServicer:
@@ -195,6 +174,24 @@ def _handlers(servicer: LearnerServicer) -> grpc.GenericRpcHandler:
     )
 
 
+class LearnerServer:
+    """The started gRPC server and its health service: ``stop()`` drains it first
+    (``NOT_SERVING``), then stops the server; everything else is the ``grpc.Server``'s."""
+
+    def __init__(self, server: grpc.Server, health: LearnerHealth):
+        self.server, self.health = server, health
+
+    def drain(self) -> None:
+        self.health.drain()
+
+    def stop(self, grace: float | None = None):
+        self.health.drain()
+        return self.server.stop(grace)
+
+    def __getattr__(self, name: str):
+        return getattr(self.server, name)
+
+
 def serve(
     core: LearnerCore,
     token: str,
@@ -205,8 +202,11 @@ def serve(
     tls_key: str = "",
     max_workers: int = 128,
     on_scale=None,
-) -> tuple[grpc.Server, int]:
-    """Start the gRPC server; returns it and the bound port."""
+    operator_token: str = "",
+) -> tuple[LearnerServer, int]:
+    """Start the gRPC server; returns it and the bound port. ``token`` is the scene token,
+    ``operator_token`` the one of the control calls (none: nobody may make them)."""
+    access = Access(token, operator_token, core)
     servicer = LearnerServicer(core, max_episode_bytes, on_scale)
     options = [
         # grpc's own hard cap sits above ours, so that we can count the refusal
@@ -215,11 +215,13 @@ def serve(
     ]
     server = grpc.server(
         futures.ThreadPoolExecutor(max_workers=max_workers, thread_name_prefix="learner-rpc"),
-        interceptors=[_Auth(token, core)],
+        interceptors=[access],
         options=options,
         maximum_concurrent_rpcs=max_workers - 4,
     )
     server.add_generic_rpc_handlers((_handlers(servicer),))
+    health = LearnerHealth(core)
+    health.add_to(server)
     address = f"{host}:{port}"
     if tls_cert:
         with open(tls_cert, "rb") as c, open(tls_key, "rb") as k:
@@ -228,6 +230,7 @@ def serve(
     else:
         bound = server.add_insecure_port(address)
     if bound == 0:
+        health.drain()
         raise OSError(f"learner: cannot bind {address}")
     server.start()
-    return server, bound
+    return LearnerServer(server, health), bound

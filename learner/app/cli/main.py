@@ -1,7 +1,7 @@
 """``mpo``: the command line, one module per subcommand group.
 
     mpo train [--serial] [--env usv] [--algo mpo] [--scenes M] [--steps N] ...   (train.py)
-    mpo status / mpo scale --run DIR                                            (ops.py)
+    mpo status / mpo scale / mpo checkpoint --run DIR                           (ops.py)
     mpo eval / mpo crossplay SEAT=SIDE ...                                      (evaluate.py)
     mpo plot curves / trajectory / video ...                                    (plot.py)
     mpo scene --connect HOST:PORT ...                                           (scene.py)
@@ -21,6 +21,7 @@ GROUPS = {
     "train": train,
     "status": ops,
     "scale": ops,
+    "checkpoint": ops,
     "eval": evaluate,
     "crossplay": evaluate,
     "plot": plot,

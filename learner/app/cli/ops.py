@@ -1,4 +1,7 @@
-"""``mpo status`` and ``mpo scale``: the operator's calls to a running distributed run."""
+"""``mpo status``, ``mpo scale`` and ``mpo checkpoint``: the operator's calls to a running
+distributed run. They read the learner's address and the run's operator token
+(``operator_token``, mode 0600) from its run directory; the scene token (``token``) is
+refused on the control calls."""
 
 from __future__ import annotations
 
@@ -18,15 +21,24 @@ def add_parsers(sub) -> None:
     scale.add_argument(
         "--scenes", type=non_negative_int, required=True, help="wanted scene workers"
     )
+    ckpt = sub.add_parser("checkpoint", help="make a running run write a checkpoint now")
+    ckpt.add_argument("--run", type=Path, required=True, metavar="DIR", help="its run directory")
 
 
 def _client(run: Path):
-    from learner.contract.client import LearnerClient
+    from learner.contract.client import ADDRESS_FILE, OPERATOR_TOKEN_FILE, LearnerClient
 
-    address, token = run / "learner_address", run / "token"
-    if not address.exists() or not token.exists():
-        raise ConfigError(f"--run: {run} has no running learner (no learner_address or token)")
-    return LearnerClient(address.read_text().strip(), token.read_text().strip())
+    address, token = run / ADDRESS_FILE, run / OPERATOR_TOKEN_FILE
+    if not address.exists():
+        raise ConfigError(f"--run: {run} has no running learner (no {ADDRESS_FILE})")
+    try:
+        secret = token.read_text().strip()
+    except OSError as err:
+        why = err.strerror
+        raise ConfigError(f"--run: cannot read its operator token {token}: {why}") from None
+    if not secret:
+        raise ConfigError(f"--run: the operator token {token} is empty")
+    return LearnerClient(address.read_text().strip(), secret)
 
 
 def _rpc(call):
@@ -106,5 +118,15 @@ def cmd_scale(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_checkpoint(args: argparse.Namespace) -> int:
+    client = _client(args.run)
+    reply = _rpc(lambda: client.checkpoint())
+    print(f"checkpoint of version {reply.version}: {reply.path}")
+    return 0
+
+
+COMMANDS = {"status": cmd_status, "scale": cmd_scale, "checkpoint": cmd_checkpoint}
+
+
 def run(args: argparse.Namespace) -> int:
-    return cmd_status(args) if args.command == "status" else cmd_scale(args)
+    return COMMANDS[args.command](args)

@@ -39,6 +39,8 @@ def test_short_run_counts_add_up(ray_session, tmp_path):
     assert (out / "checkpoints" / "latest.pt").exists()
     assert (out / "learning_curve.png").stat().st_size > 5_000
     assert oct((out / "token").stat().st_mode & 0o777) == "0o600"
+    assert oct((out / "operator_token").stat().st_mode & 0o777) == "0o600"
+    assert (out / "operator_token").read_text() != (out / "token").read_text()
 
     # resume: the same run continues to a larger budget from its checkpoint
     more = toy_cfg(steps=6_000, steps_per_round=300)
@@ -94,7 +96,7 @@ def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path, caps
         shown = capsys.readouterr().out
         assert "scene-0" in shown and "scene-1" in shown and "restarts 1" in shown
         # scale down to one worker while training: scene-1 finishes its episode and leaves
-        client = LearnerClient(job.address, job.token)
+        client = LearnerClient(job.address, job.operator_token)
         assert client.scale(1).target_scenes == 1
         client.close()
         final = job.wait(progress=False)

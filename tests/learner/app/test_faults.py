@@ -186,8 +186,8 @@ def test_learner_killed_resumes_from_its_checkpoint(tmp_path):
     try:
         address = _until(lambda: _address(run), 120, "the resumed learner's address", 0.02)
         up = time.monotonic() - started
-        client = LearnerClient(address, (run / "token").read_text().strip())
-        reply = client.checkpoint()  # the state it resumed with, written out
+        client = LearnerClient(address, (run / "operator_token").read_text().strip())
+        reply = client.checkpoint()  # the state it resumed with, written out (an operator call)
         resumed = torch.load(reply.path, map_location="cpu", weights_only=False)
         s = client.status()
         client.close()
