@@ -4,11 +4,8 @@ that Ray restarts after a crash picks up at once, reconnects and carries on."""
 
 from __future__ import annotations
 
-import os
 import threading
 from typing import Any
-
-import ray
 
 from learner.contract.config import TrainConfig
 from learner.contract.placement import where
@@ -37,16 +34,16 @@ class SceneWorkerActor:
             **self.client.stats,
             "done": not self._thread.is_alive(),
             "error": self.error,
-            "node_id": ray.get_runtime_context().get_node_id(),
-            "pid": os.getpid(),
+            **self.where(),  # node_id, hostname, pid, incarnation: the driver's ping sees a restart
             # episodes started so far, numbered across restarts (a scaled-away worker's
             # count of abandoned episodes is this minus what the learner received)
             "episode_index": self.client.runner.episode_index,
         }
 
     def where(self) -> dict[str, Any]:
-        """The node, host and pid of this worker (the run's placement record)."""
-        return where()
+        """The node, host and pid of this worker process, and its incarnation (the run's
+        placement record: a process Ray restarted has a new pid and a new incarnation)."""
+        return {**where(), "incarnation": self.client.incarnation}
 
     def stop(self, timeout: float = 30.0) -> dict[str, Any]:
         """Finish the current episode, push it, and stop; the stats after at most

@@ -20,6 +20,8 @@ from learner.service.autoscale import Autoscaler
 from learner.service.rundir import atomic_write_bytes
 from scene_workers.actor import SceneWorkerActor
 
+PLACEMENT_KEYS = ("node_id", "hostname", "pid", "incarnation")  # a worker's placement record
+
 
 def run_token(run_dir: Path, name: str = TOKEN_FILE) -> str:
     """A token of the run (``TOKEN_FILE`` or ``OPERATOR_TOKEN_FILE``): made once, kept in
@@ -84,6 +86,7 @@ class Job:
         self.failed: dict[str, dict[str, Any]] = {}  # workers Ray gave up on: error, restarts
         self._pings: dict[int, Any] = {}  # scene id -> a pending stats() call, to see it die
         self._placing: dict[str, Any] = {}  # worker id -> its where() reply, until it comes
+        self._placed: dict[str, dict[str, Any]] = {}  # worker id -> what the learner was told
         self._evaluation: threading.Thread | None = None
         self._next_eval = cfg.eval_every  # the weights version of the next evaluation
         self.autoscaler = None
@@ -148,11 +151,22 @@ class Job:
                 if ref in ready:
                     del self._placing[name]
                     try:
-                        told.append(self.learner.place.remote(name, ray.get(ref)))
+                        told.append(self._place(name, ray.get(ref)))
                     except ray.exceptions.RayError:
                         pass  # it died before it could answer; a restart answers nothing
             ray.get(told)
         return not self._placing
+
+    def _place(self, name: str, where: dict[str, Any]):
+        """Tell the learner where worker ``name``'s process runs (the call's ref)."""
+        self._placed[name] = {k: where.get(k) for k in PLACEMENT_KEYS}
+        return self.learner.place.remote(name, self._placed[name])
+
+    def _moved(self, name: str, stats: dict[str, Any]) -> bool:
+        """Whether a worker's stats name another process than the learner's record of it:
+        Ray restarted it (a new pid and incarnation), so the record is sent again."""
+        placed = self._placed.get(name)
+        return placed is not None and placed != {k: stats.get(k) for k in PLACEMENT_KEYS}
 
     def autoscale(self) -> None:
         """``--autoscale``: follow the CPUs the cluster has free (``learner.service.autoscale``)."""
@@ -170,7 +184,8 @@ class Job:
         and go on with the others. Ray restarts a worker whose process died up to
         ``runtime.worker_max_restarts`` times; one whose constructor raised (a broken env
         config) is not restarted. Each worker has one pending ``stats()`` call: it fails
-        when the process dies, and then the actor's state says whether Ray will restart it."""
+        when the process dies, and then the actor's state says whether Ray will restart it;
+        the reply of a restarted one names its new process, which the learner is told."""
         for scene_id, handle in self.workers.items():
             name = f"scene-{scene_id}"
             ref = self._pings.pop(scene_id, None)
@@ -180,8 +195,9 @@ class Job:
                 self._pings[scene_id] = ref  # still starting, or busy
                 continue
             try:
-                if ref is not None:
-                    ray.get(ref)
+                stats = ray.get(ref) if ref is not None else None
+                if stats is not None and self._moved(name, stats):
+                    ray.get(self._place(name, stats))  # mpo status shows the new process
             except ray.exceptions.ActorDiedError as err:
                 dead, restarts = _given_up(handle, err)
                 if dead:

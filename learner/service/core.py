@@ -27,6 +27,7 @@ from learner.contract.config import TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
 from learner.contract.wire import encode_weights
+from learner.service import records
 from learner.service.league_play import make_league
 from learner.service.records import MetricsSink, NoMetrics, WorkerRecord, removal_record
 from learner.service.rundir import RunDir
@@ -153,6 +154,7 @@ class LearnerCore:
         if incarnation and incarnation != worker.incarnation:
             if worker.incarnation:  # a new process: the old one died mid-episode
                 worker.restarts += 1
+                worker.ended.add(worker.incarnation)
                 self.counts["lost"] += 1
             worker.incarnation = incarnation
             worker.removed = False
@@ -167,7 +169,7 @@ class LearnerCore:
             self.failed_workers[worker_id] = {"error": error, "restarts": restarts}
 
     def place(self, name: str, where: dict[str, Any]) -> None:
-        """Record where a process of the run runs (``node_id``, ``hostname``, ``pid``)."""
+        """Record where a process runs (``node_id``, ``hostname``, ``pid``, ``incarnation``)."""
         with self._lock:
             self.placement[name] = dict(where)
 
@@ -411,7 +413,7 @@ class LearnerCore:
                 "done": self.done,
                 "run_dir": str(self.run.path),
                 "target_scenes": self.target_scenes,
-                "placement": {k: dict(v) for k, v in self.placement.items()},
+                "placement": records.placement_view(self.placement, self.workers),
                 "removed": [dict(r) for r in self.removed],
                 "ratings": self.league.ratings() if self.league is not None else {},
             }

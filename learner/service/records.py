@@ -34,10 +34,12 @@ class WorkerRecord:
         "last_seen",
         "steps",
         "removed",
+        "ended",
     )
 
     def __init__(self) -> None:
         self.incarnation = ""
+        self.ended: set[str] = set()  # incarnations replaced by a newer one: processes gone
         self.episodes = 0
         self.steps = 0
         self.next_index = 0
@@ -55,6 +57,24 @@ class WorkerRecord:
             "last_seen_seconds_ago": now - self.last_seen,
             "removed": self.removed,
         }
+
+
+def placement_view(
+    placement: dict[str, dict[str, Any]], workers: dict[str, WorkerRecord]
+) -> dict[str, dict[str, Any]]:
+    """``Status.placement``: the node, host and pid of each process of the run. A scene
+    worker's record names the incarnation it was taken in; one whose process the learner
+    saw replaced (Ray restarted it, and the driver has not placed the new one yet) is left
+    out rather than shown with the pid of a process that is gone."""
+    view = {}
+    for name, where in placement.items():
+        where = dict(where)
+        incarnation = where.pop("incarnation", "")
+        worker = workers.get(name)
+        if incarnation and worker is not None and incarnation in worker.ended:
+            continue
+        view[name] = where
+    return view
 
 
 def removal_record(worker_id: str, received: int, stats: dict[str, Any] | None) -> dict[str, Any]:

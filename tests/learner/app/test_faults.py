@@ -120,6 +120,46 @@ def test_chaos_killed_workers_lose_one_episode_each(ray_session, tmp_path):
     assert max(waits) < min(restart), (max(waits), restart)
 
 
+def test_a_restarted_worker_is_placed_with_its_new_pid(ray_session, tmp_path, capsys):
+    """After Ray restarts a SIGKILLed scene worker, the placement record (``mpo status
+    --json``) names the new process, never the dead one beside a restart count."""
+    cfg = toy_cfg(steps=10**7, steps_per_round=400, runtime={"buffer_rounds": 2.0})
+    out = tmp_path / "run"
+    job = Job(cfg, out, resume=False)
+    try:
+        assert job.record_placement(timeout=60)
+        _until(lambda: job.status()["workers"].get("scene-0"), 60, "scene-0's first episode")
+        old = job.status()["placement"]["scene-0"]
+        assert old["pid"] == ray.get(job.workers[0].stats.remote(), timeout=30)["pid"]
+        os.kill(old["pid"], signal.SIGKILL)  # a pid of our own actor
+        seen_dead = []  # statuses that showed the dead pid after the restart was counted
+
+        def placed_anew():
+            job.check_workers()  # what the driver's wait loop does
+            s = job.status()
+            where = s["placement"].get("scene-0")
+            restarted = s["workers"]["scene-0"]["restarts"] >= 1
+            if restarted and where is not None and where["pid"] == old["pid"]:
+                seen_dead.append(where)
+            return restarted and where is not None and where["pid"] != old["pid"] and s
+
+        s = _until(placed_anew, 120, "scene-0 back, placed with its new pid", every=0.05)
+        new = ray.get(job.workers[0].stats.remote(), timeout=30)
+        assert s["placement"]["scene-0"]["pid"] == new["pid"] != old["pid"]
+        assert s["placement"]["scene-0"]["node_id"] == new["node_id"]
+        assert s["placement"]["scene-1"] == job.status()["placement"]["scene-1"]
+        assert not seen_dead, seen_dead
+        from learner.app.cli.main import main
+
+        capsys.readouterr()
+        assert main(["status", "--run", str(out), "--json"]) == 0
+        shown = json.loads(capsys.readouterr().out)
+        assert int(shown["placement"]["scene-0"]["pid"]) == new["pid"]
+        assert int(next(w for w in shown["workers"] if w["worker_id"] == "scene-0")["restarts"])
+    finally:
+        job.shutdown()
+
+
 # -- the learner killed; mpo train --resume ---------------------------------------------------
 def _mpo(*args: str) -> subprocess.Popen:
     """``mpo`` in a subprocess with its own embedded Ray (never this session's)."""

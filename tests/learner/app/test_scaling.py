@@ -61,6 +61,34 @@ def test_core_counts_finished_and_abandoned_workers(tmp_path):
     assert msg.placement["learner"].pid == 7
 
 
+def test_the_placement_of_a_replaced_process_is_left_out(tmp_path):
+    """A worker's placement names its incarnation: once the learner sees a newer one push
+    (Ray restarted the worker), the old record is no longer shown; the new one is, whether
+    the driver sends it before or after the new process's first episode."""
+    core = toy_core(tmp_path)
+    ep0, ep1, ep2 = toy_episodes(core, 3)
+    where = {"node_id": "ab" * 28, "hostname": "h", "pid": 100, "incarnation": "inc-a"}
+    core.place("scene-0", where)
+    assert core.ingest(ep0, "inc-a", 0) == "accepted"
+    assert core.status()["placement"]["scene-0"] == {
+        "node_id": "ab" * 28,
+        "hostname": "h",
+        "pid": 100,
+    }
+    assert core.ingest(ep1, "inc-b", 1) == "accepted"  # a new process: pid 100 is gone
+    s = core.status()
+    assert s["workers"]["scene-0"]["restarts"] == 1 and "scene-0" not in s["placement"]
+    core.place("scene-0", {**where, "pid": 200, "incarnation": "inc-b"})
+    assert core.status()["placement"]["scene-0"]["pid"] == 200
+    # the driver first: the third process placed before its first episode arrives
+    core.place("scene-0", {**where, "pid": 300, "incarnation": "inc-c"})
+    assert core.status()["placement"]["scene-0"]["pid"] == 300
+    assert core.ingest(ep2, "inc-c", 2) == "accepted"
+    s = core.status()
+    assert s["placement"]["scene-0"]["pid"] == 300 and s["workers"]["scene-0"]["restarts"] == 2
+    assert status_message(s).placement["scene-0"].pid == 300
+
+
 def _wait(predicate, timeout: float, what: str, job: Job):
     deadline = time.monotonic() + timeout
     while True:
