@@ -16,7 +16,7 @@ import ray
 
 from learner.algo.factory import make_algorithm
 from learner.app.job import Job
-from learner.app.summary import scripted_eval, write_summary
+from learner.app.summary import episode_accounting, scripted_eval, write_summary
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem
 from learner.service.ray_init import init_ray
@@ -59,12 +59,11 @@ def launch(
         "wall_seconds": wall,
     }
     extra = {
-        "counts": {k: s[k] for k in s if k.startswith("episodes_")},
-        "rejected_by_reason": s["rejected_by_reason"],
         "workers": end["workers"],
         "failed_workers": s["failed_workers"],  # given up on after their restarts: the error
         "removed": s["removed"],  # per worker scaled away: its last episode finished or abandoned
         "placement": s["placement"],  # the node, host and pid of the learner and each worker
     }
     untrained = run.read_json(UNTRAINED)
-    return write_summary(cfg, problem, run, end["weights"], counters, untrained, extra)
+    counts = episode_accounting(s)  # how every episode sent ended: trained, stale, lost...
+    return write_summary(cfg, problem, run, end["weights"], counters, untrained, extra, counts)

@@ -43,6 +43,20 @@ def periodic_eval(
     return row, results
 
 
+# how the episodes of a run ended (learner.service.core): the first seven add up to
+# received; lost and abandoned never arrived
+OUTCOMES = ("trained", "stale", "rejected", "duplicate", "overflow", "buffered")
+ACCOUNTING = ("received", *OUTCOMES, "lost", "abandoned")
+
+
+def episode_accounting(status: dict[str, Any]) -> dict[str, Any]:
+    """``summary.json``'s ``counts``: the learner's final ``episodes_<outcome>`` counts
+    (``ACCOUNTING``) and ``rejected_by_reason``, from its last status."""
+    counts: dict[str, Any] = {f"episodes_{k}": int(status[f"episodes_{k}"]) for k in ACCOUNTING}
+    counts["rejected_by_reason"] = dict(status.get("rejected_by_reason", {}))
+    return counts
+
+
 def write_summary(
     cfg: TrainConfig,
     problem: Problem,
@@ -51,11 +65,21 @@ def write_summary(
     counters: dict[str, Any],
     untrained: dict[str, Any] | None,
     extra: dict[str, Any] | None = None,
+    counts: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The end of a run: evaluate the trained and the scripted players, write
-    ``summary.json`` (``counters``, the evaluations, then ``extra``) and the learning curve."""
+    ``summary.json`` (``counters``, the episode accounting ``counts`` of
+    ``episode_accounting``, the evaluations, then ``extra``) and the learning curve.
+    Without ``counts`` (the serial trainer: no wire, nothing refused or lost), every
+    episode of ``counters["episodes"]`` was received and trained."""
+    if counts is None:
+        n = int(counters["episodes"])
+        counts = episode_accounting(
+            {f"episodes_{k}": n if k in ("received", "trained") else 0 for k in ACCOUNTING}
+        )
     summary = {
         **counters,
+        "counts": counts,
         "eval_episodes": cfg.eval_episodes,
         "untrained": untrained,
         "trained": scripted_eval(cfg, problem, weights),
@@ -98,6 +122,11 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"env steps {summary['env_steps']:,}  updates {summary['updates']}  "
         f"wall {summary['wall_seconds']:.0f}s  eval episodes {summary['eval_episodes']}"
     ]
+    counts = summary.get("counts") or {}
+    if counts:
+        lines.append(
+            "episodes: " + "  ".join(f"{k} {counts.get(f'episodes_{k}', 0)}" for k in ACCOUNTING)
+        )
     for name, f in (summary.get("failed_workers") or {}).items():
         lines.append(f"scene worker {name} failed after {f['restarts']} restarts: {f['error']}")
     trained = summary.get("trained") or {}

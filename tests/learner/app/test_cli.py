@@ -1,5 +1,7 @@
 """Bad config gets one clear error line naming the field, before anything runs."""
 
+import json
+
 import pytest
 
 from learner.app.cli.main import main
@@ -89,7 +91,13 @@ def test_serial_run_writes_the_run_directory(tmp_path, capsys):
         "checkpoints/latest.pt",
     ):
         assert (out / name).exists(), name
-    assert "run directory" in capsys.readouterr().out
+    shown = capsys.readouterr().out
+    assert "run directory" in shown
+    counts = json.loads((out / "summary.json").read_text())["counts"]
+    n = json.loads((out / "summary.json").read_text())["episodes"]
+    assert counts["episodes_received"] == counts["episodes_trained"] == n > 0
+    assert counts["episodes_lost"] == counts["episodes_stale"] == 0
+    assert f"episodes: received {n}  trained {n}  stale 0" in shown
     # a second train into the same directory is refused rather than overwriting it
     assert main(["train", "--serial", "--out", str(out), "--steps", "10"]) == 2
 

@@ -12,6 +12,7 @@ import ray
 
 from learner.app.distributed import launch
 from learner.app.job import Job
+from learner.app.summary import ACCOUNTING
 from tests.support.helpers import counts_add_up, toy_cfg
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
@@ -30,6 +31,10 @@ def test_short_run_counts_add_up(ray_session, tmp_path):
     assert summary["env_steps"] >= 3_000
     counts = summary["counts"]
     assert counts["episodes_rejected"] == 0 and counts["episodes_lost"] == 0
+    # what a user reads after the run: every outcome, and the refusals' reasons
+    written = json.loads((out / "summary.json").read_text())["counts"]
+    assert written == counts and counts["rejected_by_reason"] == {}
+    assert set(written) == {f"episodes_{k}" for k in ACCOUNTING} | {"rejected_by_reason"}
     status = {**counts}
     _check_counts(status, summary["workers"])
     assert sorted(summary["workers"]) == ["scene-0", "scene-1"]
