@@ -56,7 +56,10 @@ spec:
                 name: client
               - containerPort: 8080
                 name: metrics
-              # the learner's gRPC server (deploy/cluster_train.yaml: runtime.port)
+              # the learner's gRPC server (deploy/cluster_train.yaml: runtime.port), with the
+              # grpc.health.v1 service (no token). No readinessProbe on it: the learner runs
+              # only while a job does, and an unready head would keep the cluster from `ready`
+              # and the RayJob from being submitted (deploy/README.md, Health checks).
               - containerPort: 50051
                 name: learner-grpc
             # A CPU learner. For a GPU learner add `nvidia.com/gpu: 1` to limits, build the

@@ -396,6 +396,43 @@ def test_raycluster_exposes_dashboard_metrics_and_the_learner_port():
         assert ports(template)["metrics"] == int(params["metrics-export-port"]) == 8080
 
 
+def _probes(template: dict[str, Any]):
+    for container in template["spec"]["containers"]:
+        for kind in ("readinessProbe", "startupProbe", "livenessProbe"):
+            if kind in container:
+                yield container["name"], kind, container[kind]
+
+
+def test_no_pod_of_the_raycluster_waits_for_the_learner():
+    """KubeRay marks a RayCluster ready only when every pod is, and submits a RayJob only
+    to a ready cluster; the learner runs only while a job does. A probe on the learner's
+    port (its grpc.health.v1 service) would keep the job from ever starting."""
+    cluster = manifest("raycluster.yaml")
+    learner_port = load(DEPLOY / "cluster_train.yaml")["runtime"]["port"]
+    head = cluster["spec"]["headGroupSpec"]["template"]
+    assert ports(head)["learner-grpc"] == learner_port
+    for template in pod_templates(cluster):
+        for name, kind, probe in _probes(template):
+            action = probe.get("grpc") or probe.get("tcpSocket") or probe.get("httpGet") or {}
+            assert action.get("port") not in (learner_port, "learner-grpc"), (name, kind)
+
+
+def test_the_readme_probe_asks_the_learners_health_service():
+    """The probe deploy/README.md gives for a pod that hosts only the learner: a ``grpc:``
+    readiness probe (a numeric port, as Kubernetes requires) of the service the learner's
+    health servicer answers for."""
+    from learner.contract.client import LEARNER_SERVICE
+
+    text = (DEPLOY / "README.md").read_text()
+    block = text.split("```yaml\nreadinessProbe:", 1)[1].split("```", 1)[0]
+    probe = yaml.safe_load("readinessProbe:" + block)["readinessProbe"]
+    assert set(probe) <= {"grpc", "periodSeconds", "failureThreshold", "timeoutSeconds"}
+    assert probe["grpc"] == {
+        "port": load(DEPLOY / "cluster_train.yaml")["runtime"]["port"],
+        "service": LEARNER_SERVICE,
+    }
+
+
 def test_kuberay_images_are_the_projects():
     cluster = manifest("raycluster.yaml")
     images = {t["spec"]["containers"][0]["image"] for t in pod_templates(cluster)}
