@@ -6,8 +6,9 @@ weights older than ``max_policy_lag`` versions when its round was trained),
 rejected (at the door), duplicate (re-sent after a network drop), overflow
 (the buffer was full), or still buffered when the run ends.
 ``status()["episodes_received"]`` is their sum. Episodes that never arrive are
-counted apart: lost (the worker process died mid-episode) and abandoned (a worker
-scaled away was stopped before its last episode was played and pushed).
+counted apart: lost (the worker process died mid-episode; on a resume, also those the
+learner held at its checkpoint) and abandoned (a worker scaled away was stopped before its
+last episode was played and pushed). Checkpoints keep the counts (``records.saved_counts``).
 
 Collection and learning overlap: while ``update`` runs, new episodes go into a
 fresh buffer and workers keep acting with the previous version.
@@ -336,6 +337,9 @@ class LearnerCore:
                     "wall": self.wall,
                 },
                 "episode_index": {w: s.next_index for w, s in self.workers.items()},
+                "episodes": records.saved_counts(
+                    self.counts, self.rejected_by_reason, len(self._buffer)
+                ),
                 "schedule": self.schedule.state_dict(),
                 "league": self.league.state_dict() if self.league is not None else None,
             }
@@ -348,6 +352,7 @@ class LearnerCore:
         c = state["counters"]
         self.trained_env_steps = self.env_steps = c["env_steps"]
         self.counts["trained"] = c["episodes"]
+        records.restore_counts(state.get("episodes"), self.counts, self.rejected_by_reason)
         self.rounds = c["rounds"]
         self._wall_before = self.wall = c["wall"]  # a checkpoint before the next round keeps it
         steps, budget = self.trained_env_steps, self.cfg.steps

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 from typing import Any, Protocol
 
 
@@ -75,6 +76,25 @@ def placement_view(
             continue
         view[name] = where
     return view
+
+
+def saved_counts(counts: Counter, rejected_by_reason: Counter, buffered: int) -> dict[str, Any]:
+    """The episode accounting a checkpoint keeps, so that a resumed run's counts (and its
+    ``summary.json``) cover the whole run. The ``buffered`` episodes the learner holds at the
+    checkpoint go with its process: the resumed learner counts them lost, not received."""
+    kept = dict(counts)
+    kept["received"] = kept.get("received", 0) - buffered
+    kept["lost"] = kept.get("lost", 0) + buffered
+    return {"counts": kept, "rejected_by_reason": dict(rejected_by_reason)}
+
+
+def restore_counts(saved: dict[str, Any] | None, counts: Counter, rejected: Counter) -> None:
+    """Put back what ``saved_counts`` kept (``None``: a checkpoint from before it did)."""
+    if saved:
+        counts.clear()
+        counts.update(saved["counts"])
+        rejected.clear()
+        rejected.update(saved["rejected_by_reason"])
 
 
 def removal_record(worker_id: str, received: int, stats: dict[str, Any] | None) -> dict[str, Any]:

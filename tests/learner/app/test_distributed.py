@@ -52,6 +52,10 @@ def test_short_run_counts_add_up(ray_session, tmp_path):
     again = launch(more, out, resume=True, progress=False)
     assert again["env_steps"] >= 6_000
     assert again["updates"] > summary["updates"]
+    # the summary's accounting covers both parts of the run, and still adds up
+    assert again["counts"]["episodes_trained"] > counts["episodes_trained"]
+    assert again["counts"]["episodes_received"] >= counts["episodes_received"]
+    assert counts_add_up(again["counts"])
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["updates"] for r in rows] == list(range(1, again["updates"] + 1))
 

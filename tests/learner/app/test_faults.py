@@ -247,7 +247,11 @@ def test_learner_killed_resumes_from_its_checkpoint(tmp_path):
     print(f"resume: learner up {up:.1f}s, first new update {first_update:.1f}s after start")
     assert second.returncode == 0, log[-3000:]
     # no episode had come when it was written, so it is exactly the state loaded
-    assert s.episodes_received == 0 and s.env_steps == saved["counters"]["env_steps"]
+    assert s.env_steps == saved["counters"]["env_steps"]
+    # the counts go on from the checkpoint's (its buffered episodes counted lost)
+    kept = saved["episodes"]["counts"]
+    assert s.episodes_received == kept["received"] and s.episodes_lost == kept["lost"]
+    assert s.episodes_trained == kept["trained"] == saved["counters"]["episodes"]
     assert reply.version == s.version == version
     _same(saved["algo"], resumed["algo"], "algo")  # weights, Adam moments and steps, rngs
     assert saved["algo"]["optims"]["walker"]["state"][0]["step"] > 0

@@ -203,3 +203,34 @@ def test_full_buffer_refuses_at_once_and_a_round_takes_it_all(service):
     more = toy_episodes(core, 1, seed=9)[0]
     assert core.ingest(more, "inc", 80) == "accepted"  # room again
     stream.cancel()
+
+
+def test_a_resumed_learner_keeps_the_runs_episode_accounting(tmp_path):
+    """The checkpoint keeps the counts, so that a resumed run's status (and summary.json)
+    covers the whole run; the episodes buffered at the checkpoint went with the learner's
+    process and are counted lost."""
+    from learner.service.core import LearnerCore
+
+    core = toy_core(tmp_path)
+    episodes = toy_episodes(core, 40)
+    for i, ep in enumerate(episodes[:30]):
+        core.ingest(ep, "inc-a", i)
+    assert core.train_once(timeout=5) is not None
+    trained = core.status()["episodes_trained"]
+    for i, ep in enumerate(episodes[30:33], start=30):
+        assert core.ingest(ep, "inc-a", i) == "accepted"
+    assert core.ingest(episodes[32], "inc-a", 32) == "duplicate"
+    core.count_reject("unauthenticated")
+    before = core.status()
+    assert before["episodes_buffered"] == 3 and counts_add_up(before)
+    core.checkpoint()
+
+    resumed = LearnerCore(
+        core.cfg, core.algo, core.problem, core.run, state=core.run.load_checkpoint()
+    )
+    s = resumed.status()
+    assert s["episodes_trained"] == trained == 30
+    assert s["episodes_received"] == before["episodes_received"] - 3 == 32
+    assert s["episodes_lost"] == before["episodes_lost"] + 3 == 3
+    assert s["episodes_duplicate"] == 1 and s["rejected_by_reason"] == {"unauthenticated": 1}
+    assert s["episodes_buffered"] == 0 and counts_add_up(s)
