@@ -7,6 +7,7 @@ import math
 import os
 import random
 import signal
+import socket
 import struct
 import subprocess
 import sys
@@ -20,6 +21,7 @@ import pytest
 import envs
 from learner.algo.factory import make_algorithm
 from learner.app.cli.main import main
+from learner.contract.client import LearnerClient
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem
 from learner.contract.runner import SceneRunner
@@ -129,6 +131,33 @@ def test_wrong_token_exits_with_one_line(usv):
     assert "refused the token" in err[0] and "UNAUTHENTICATED" in err[0]
     s = core.status()
     assert s["rejected_by_reason"]["unauthenticated"] >= 1 and "scene-0" not in s["workers"]
+
+
+def test_no_learner_or_a_drained_one_exits_with_one_line(usv):
+    """``mpo scene`` waits for the learner's health service to say SERVING: with nothing
+    on the port, one line after ``--connect-timeout``; a learner whose run is over
+    (NOT_SERVING), one line at once. Neither plays an episode."""
+    core, port = usv
+    with socket.socket() as s:  # a port of 127.0.0.1 that nothing listens on
+        s.bind(("127.0.0.1", 0))
+        free = s.getsockname()[1]
+    args = ("--token", TOKEN, "--env", "usv", "--connect-timeout", "1")
+    done = _run("scene", "--connect", f"127.0.0.1:{free}", *args)
+    err = done.stderr.strip().splitlines()
+    assert done.returncode == 1 and len(err) == 1, done.stderr
+    assert f"the learner at 127.0.0.1:{free} is not serving after 1 s" in err[0]
+    assert "UNAVAILABLE" in err[0]
+    core.stop()  # the run is over: the learner drains
+    probe, deadline = LearnerClient(f"127.0.0.1:{port}", TOKEN), time.monotonic() + 5
+    while probe.wait_serving(5.0):  # True at once while it still serves
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    probe.close()
+    done = _run("scene", "--connect", f"127.0.0.1:{port}", *args)
+    err = done.stderr.strip().splitlines()
+    assert done.returncode == 1 and len(err) == 1, done.stderr
+    assert "not serving (NOT_SERVING): its run is over" in err[0]
+    assert core.status()["episodes_received"] == core.status()["workers"]["warmup"]["episodes"]
 
 
 @pytest.mark.slow  # ~4 s alone; over 10 s on a loaded machine
