@@ -303,8 +303,9 @@ class SceneClient:
         ``LearnerUnavailable`` if it does not; NOT_SERVING (its run is over) or a stop
         meanwhile: play nothing."""
         if not self.client.wait_serving(self.connect_timeout, self._stopping):
-            log.info("%s: stopped, or the learner is not serving", self.worker_id)
-            self.done.set()
+            if not self._stopping():  # NOT_SERVING: the learner's run is over
+                log.info("%s: the learner is not serving (its run is over)", self.worker_id)
+                self.done.set()
             self.client.close()
             return dict(self.stats)
         self.runner.episode_index = self._start_index()
