@@ -6,8 +6,9 @@ weights older than ``max_policy_lag`` versions when its round was trained),
 rejected (at the door), duplicate (re-sent after a network drop), overflow
 (the buffer was full), or still buffered when the run ends.
 ``status()["episodes_received"]`` is their sum. Episodes that never arrive are
-counted apart: lost (the worker process died mid-episode) and abandoned (a worker
-scaled away was stopped before its last episode was played and pushed).
+counted apart: lost (the worker process died mid-episode; on a resume, also those the
+learner held at its checkpoint) and abandoned (a worker scaled away was stopped before its
+last episode was played and pushed). Checkpoints keep the counts (``records.saved_counts``).
 
 Collection and learning overlap: while ``update`` runs, new episodes go into a
 fresh buffer and workers keep acting with the previous version.
@@ -27,6 +28,7 @@ from learner.contract.config import TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
 from learner.contract.wire import encode_weights
+from learner.service import records
 from learner.service.league_play import make_league
 from learner.service.records import MetricsSink, NoMetrics, WorkerRecord, removal_record
 from learner.service.rundir import RunDir
@@ -153,6 +155,7 @@ class LearnerCore:
         if incarnation and incarnation != worker.incarnation:
             if worker.incarnation:  # a new process: the old one died mid-episode
                 worker.restarts += 1
+                worker.ended.add(worker.incarnation)
                 self.counts["lost"] += 1
             worker.incarnation = incarnation
             worker.removed = False
@@ -167,7 +170,7 @@ class LearnerCore:
             self.failed_workers[worker_id] = {"error": error, "restarts": restarts}
 
     def place(self, name: str, where: dict[str, Any]) -> None:
-        """Record where a process of the run runs (``node_id``, ``hostname``, ``pid``)."""
+        """Record where a process runs (``node_id``, ``hostname``, ``pid``, ``incarnation``)."""
         with self._lock:
             self.placement[name] = dict(where)
 
@@ -334,6 +337,9 @@ class LearnerCore:
                     "wall": self.wall,
                 },
                 "episode_index": {w: s.next_index for w, s in self.workers.items()},
+                "episodes": records.saved_counts(
+                    self.counts, self.rejected_by_reason, len(self._buffer)
+                ),
                 "schedule": self.schedule.state_dict(),
                 "league": self.league.state_dict() if self.league is not None else None,
             }
@@ -346,6 +352,7 @@ class LearnerCore:
         c = state["counters"]
         self.trained_env_steps = self.env_steps = c["env_steps"]
         self.counts["trained"] = c["episodes"]
+        records.restore_counts(state.get("episodes"), self.counts, self.rejected_by_reason)
         self.rounds = c["rounds"]
         self._wall_before = self.wall = c["wall"]  # a checkpoint before the next round keeps it
         steps, cfg = self.trained_env_steps, self.cfg
@@ -413,7 +420,7 @@ class LearnerCore:
                 "done": self.done,
                 "run_dir": str(self.run.path),
                 "target_scenes": self.target_scenes,
-                "placement": {k: dict(v) for k, v in self.placement.items()},
+                "placement": records.placement_view(self.placement, self.workers),
                 "removed": [dict(r) for r in self.removed],
                 "ratings": self.league.ratings() if self.league is not None else {},
             }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 from typing import Any, Protocol
 
 
@@ -34,10 +35,12 @@ class WorkerRecord:
         "last_seen",
         "steps",
         "removed",
+        "ended",
     )
 
     def __init__(self) -> None:
         self.incarnation = ""
+        self.ended: set[str] = set()  # incarnations replaced by a newer one: processes gone
         self.episodes = 0
         self.steps = 0
         self.next_index = 0
@@ -55,6 +58,43 @@ class WorkerRecord:
             "last_seen_seconds_ago": now - self.last_seen,
             "removed": self.removed,
         }
+
+
+def placement_view(
+    placement: dict[str, dict[str, Any]], workers: dict[str, WorkerRecord]
+) -> dict[str, dict[str, Any]]:
+    """``Status.placement``: the node, host and pid of each process of the run. A scene
+    worker's record names the incarnation it was taken in; one whose process the learner
+    saw replaced (Ray restarted it, and the driver has not placed the new one yet) is left
+    out rather than shown with the pid of a process that is gone."""
+    view = {}
+    for name, where in placement.items():
+        where = dict(where)
+        incarnation = where.pop("incarnation", "")
+        worker = workers.get(name)
+        if incarnation and worker is not None and incarnation in worker.ended:
+            continue
+        view[name] = where
+    return view
+
+
+def saved_counts(counts: Counter, rejected_by_reason: Counter, buffered: int) -> dict[str, Any]:
+    """The episode accounting a checkpoint keeps, so that a resumed run's counts (and its
+    ``summary.json``) cover the whole run. The ``buffered`` episodes the learner holds at the
+    checkpoint go with its process: the resumed learner counts them lost, not received."""
+    kept = dict(counts)
+    kept["received"] = kept.get("received", 0) - buffered
+    kept["lost"] = kept.get("lost", 0) + buffered
+    return {"counts": kept, "rejected_by_reason": dict(rejected_by_reason)}
+
+
+def restore_counts(saved: dict[str, Any] | None, counts: Counter, rejected: Counter) -> None:
+    """Put back what ``saved_counts`` kept (``None``: a checkpoint from before it did)."""
+    if saved:
+        counts.clear()
+        counts.update(saved["counts"])
+        rejected.clear()
+        rejected.update(saved["rejected_by_reason"])
 
 
 def removal_record(worker_id: str, received: int, stats: dict[str, Any] | None) -> dict[str, Any]:

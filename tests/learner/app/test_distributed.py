@@ -12,6 +12,7 @@ import ray
 
 from learner.app.distributed import launch
 from learner.app.job import Job
+from learner.app.summary import ACCOUNTING
 from tests.support.helpers import counts_add_up, toy_cfg
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
@@ -30,6 +31,10 @@ def test_short_run_counts_add_up(ray_session, tmp_path):
     assert summary["env_steps"] >= 3_000
     counts = summary["counts"]
     assert counts["episodes_rejected"] == 0 and counts["episodes_lost"] == 0
+    # what a user reads after the run: every outcome, and the refusals' reasons
+    written = json.loads((out / "summary.json").read_text())["counts"]
+    assert written == counts and counts["rejected_by_reason"] == {}
+    assert set(written) == {f"episodes_{k}" for k in ACCOUNTING} | {"rejected_by_reason"}
     status = {**counts}
     _check_counts(status, summary["workers"])
     assert sorted(summary["workers"]) == ["scene-0", "scene-1"]
@@ -39,12 +44,18 @@ def test_short_run_counts_add_up(ray_session, tmp_path):
     assert (out / "checkpoints" / "latest.pt").exists()
     assert (out / "learning_curve.png").stat().st_size > 5_000
     assert oct((out / "token").stat().st_mode & 0o777) == "0o600"
+    assert oct((out / "operator_token").stat().st_mode & 0o777) == "0o600"
+    assert (out / "operator_token").read_text() != (out / "token").read_text()
 
     # resume: the same run continues to a larger budget from its checkpoint
     more = toy_cfg(steps=6_000, steps_per_round=300)
     again = launch(more, out, resume=True, progress=False)
     assert again["env_steps"] >= 6_000
     assert again["updates"] > summary["updates"]
+    # the summary's accounting covers both parts of the run, and still adds up
+    assert again["counts"]["episodes_trained"] > counts["episodes_trained"]
+    assert again["counts"]["episodes_received"] >= counts["episodes_received"]
+    assert counts_add_up(again["counts"])
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["updates"] for r in rows] == list(range(1, again["updates"] + 1))
 
@@ -94,7 +105,7 @@ def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path, caps
         shown = capsys.readouterr().out
         assert "scene-0" in shown and "scene-1" in shown and "restarts 1" in shown
         # scale down to one worker while training: scene-1 finishes its episode and leaves
-        client = LearnerClient(job.address, job.token)
+        client = LearnerClient(job.address, job.operator_token)
         assert client.scale(1).target_scenes == 1
         client.close()
         final = job.wait(progress=False)
