@@ -1,5 +1,6 @@
-"""Regenerate ``mpo_pb2.py``, ``mpo_pb2.pyi`` and ``mpo_pb2_grpc.py`` from
-``mpo.proto`` with the pinned grpcio-tools: ``python -m protos.generate [OUT]``.
+"""Regenerate ``<name>_pb2.py``, ``<name>_pb2.pyi`` and ``<name>_pb2_grpc.py`` from
+each of ``PROTOS`` (``mpo.proto``, the learner service; ``serve.proto``, the policy
+service of ``mpo serve``) with the pinned grpcio-tools: ``python -m protos.generate [OUT]``.
 
 Run from the repository root; the generated code imports ``protos.mpo_pb2``.
 """
@@ -10,6 +11,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+PROTOS = ("mpo.proto", "serve.proto")
 
 
 def generate(out: Path = ROOT) -> None:
@@ -21,7 +23,7 @@ def generate(out: Path = ROOT) -> None:
         f"--python_out={out}",
         f"--pyi_out={out}",
         f"--grpc_python_out={out}",
-        str(ROOT / "protos" / "mpo.proto"),
+        *(str(ROOT / "protos" / name) for name in PROTOS),
     ]
     if protoc.main(args) != 0:
         raise RuntimeError("protoc failed")

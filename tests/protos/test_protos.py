@@ -4,7 +4,11 @@ from pathlib import Path
 
 from protos.generate import ROOT, generate
 
-GENERATED = ("mpo_pb2.py", "mpo_pb2.pyi", "mpo_pb2_grpc.py")
+GENERATED = tuple(
+    f"{stem}{suffix}"
+    for stem in ("mpo", "serve")
+    for suffix in ("_pb2.py", "_pb2.pyi", "_pb2_grpc.py")
+)
 
 
 def test_generated_code_is_up_to_date(tmp_path: Path):
