@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -208,8 +209,12 @@ def play(
     episodes: int,
     seed: int,
     start: int = 0,
+    make_actor: Callable[[str, ActorWeights], Any] | None = None,
 ) -> dict[str, Tally]:
-    """Episodes ``start .. start + episodes - 1`` of the match; a tally per agent."""
+    """Episodes ``start .. start + episodes - 1`` of the match; a tally per agent.
+    ``make_actor(policy_id, weights)``, if given, builds what acts for each learned seat
+    in place of a ``NumpyActor`` (anything with its ``act(obs, rng, deterministic)``:
+    ``mpo serve``'s parity check plays through a remote one)."""
     env = envs.make(env_name, **env_config)
     try:
         agents = list(env.possible_agents)
@@ -226,6 +231,12 @@ def play(
             deterministic=True,
         )
         runner.set_weights(weights, version=-1)
+        if make_actor is not None:
+            for agent, seat in policy_of.items():
+                if seat in weights:
+                    side = sides[agent]
+                    pid = side.mapping.policy_for(agent, side.member)
+                    runner.actors[seat] = make_actor(pid, weights[seat])
         runner.episode_index = start
         scripted_agents = [a for a in agents if sides[a].scripted]
         tallies = {a: Tally() for a in agents}

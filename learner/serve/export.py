@@ -100,10 +100,10 @@ def export_run(source: str | Path, out: Path) -> dict[str, Any]:
     for pid, weights in side.weights.items():
         meta = policy_metadata(specs[pid], weights.head, side, env_version, run.name)
         model = actor_graph(weights, {k: json.dumps(v) for k, v in meta.items()})
-        atomic_write_bytes(out / f"{pid}.onnx", model.SerializeToString())
-        atomic_write_bytes(out / f"{pid}.json", json.dumps(meta, indent=2).encode())
+        atomic_write_bytes(out / f"{pid}.onnx", model.SerializeToString(), mode=0o644)
+        atomic_write_bytes(out / f"{pid}.json", json.dumps(meta, indent=2).encode(), mode=0o644)
         index["policies"][pid] = {"kind": meta["kind"], "file": f"{pid}.onnx"}
-    atomic_write_bytes(out / INDEX, json.dumps(index, indent=2).encode())
+    atomic_write_bytes(out / INDEX, json.dumps(index, indent=2).encode(), mode=0o644)
     return index
 
 

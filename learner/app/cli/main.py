@@ -5,6 +5,7 @@
     mpo eval / mpo crossplay SEAT=SIDE ...                                      (evaluate.py)
     mpo plot curves / trajectory / video ...                                    (plot.py)
     mpo scene --connect HOST:PORT ...                                           (scene.py)
+    mpo export RUN --out DIR / mpo serve DIR [--replicas N] ...                 (serve.py)
 
 A bad value ends the command with one line naming it (exit code 2).
 """
@@ -14,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from learner.app.cli import evaluate, ops, plot, scene, train
+from learner.app.cli import evaluate, ops, plot, scene, serve, train
 from learner.contract.config import ConfigError
 
 GROUPS = {
@@ -25,6 +26,8 @@ GROUPS = {
     "crossplay": evaluate,
     "plot": plot,
     "scene": scene,
+    "export": serve,
+    "serve": serve,
 }
 
 
@@ -39,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_parsers(sub)
     plot.add_parser(sub)
     scene.add_parser(sub)
+    serve.add_parsers(sub)
     _no_abbreviations(parser)
     return parser
 
