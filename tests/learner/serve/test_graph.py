@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-import envs
 from learner.algo.networks import Actor
 from learner.contract.config import TrainConfig
 from learner.contract.inference import ActorWeights, NumpyActor
 from learner.contract.problem import build_problem
 from learner.serve.graph import actor_graph
+from learner.serve.parity import compare, random_observations, recorded_observations
 from learner.serve.policies import Bundle, PolicySet
 
 TOL = 1e-5
@@ -34,25 +34,6 @@ def trained_like_actor(env: str, pid: str, seed: int = 0) -> ActorWeights:
     return actor.export()
 
 
-def recorded_obs(env_name: str, agent: str, n: int = 1000, seed: int = 0) -> np.ndarray:
-    """``n`` observations of ``agent`` from episodes the scripted players play."""
-    env = envs.make(env_name)
-    players = {a: envs.scripted(env_name, a) for a in env.possible_agents}
-    rows: list[np.ndarray] = []
-    episode = 0
-    while len(rows) < n:
-        for p in players.values():
-            if hasattr(p, "reset"):
-                p.reset(seed=seed + episode)
-        obs, _ = env.reset(seed=seed + episode)
-        while env.agents and len(rows) < n:
-            rows.append(obs[agent])
-            obs, *_ = env.step({a: players[a](obs[a]) for a in env.agents})
-        episode += 1
-    env.close()
-    return np.asarray(rows, np.float32)
-
-
 def onnx_policy(weights: ActorWeights) -> PolicySet:
     meta = {
         "kind": "k",
@@ -63,16 +44,17 @@ def onnx_policy(weights: ActorWeights) -> PolicySet:
     return PolicySet(Bundle({"p": model}, {"p": meta}))
 
 
-def random_obs(dim: int, n: int = 10_000, seed: int = 1) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return (rng.standard_normal((n, dim)) * 2.0).astype(np.float32)
+def observations(weights: ActorWeights, source: str, env: str, agent: str) -> np.ndarray:
+    """10,000 random observations or 1,000 recorded from scripted episodes."""
+    if source == "random":
+        return random_observations(weights.arrays["w0"].shape[0])
+    return recorded_observations(env, agent)
 
 
 @pytest.mark.parametrize("source", ["random", "recorded"])
 def test_box_policy_usv_matches_the_numpy_actor(source):
     weights = trained_like_actor("usv", "attacker")
-    dim = weights.arrays["w0"].shape[0]
-    obs = random_obs(dim) if source == "random" else recorded_obs("usv", "attacker")
+    obs = observations(weights, source, "usv", "attacker")
     expected, _ = NumpyActor(weights).act(obs, np.random.default_rng(0), deterministic=True)
     action, dist = onnx_policy(weights).run("p", obs)
     assert action.shape == expected.shape == (len(obs), 2)
@@ -87,8 +69,7 @@ def test_box_policy_usv_matches_the_numpy_actor(source):
 @pytest.mark.parametrize("source", ["random", "recorded"])
 def test_discrete_policy_soccer_matches_the_numpy_actor(source):
     weights = trained_like_actor("soccer", "blue_striker")
-    dim = weights.arrays["w0"].shape[0]
-    obs = random_obs(dim) if source == "random" else recorded_obs("soccer", "blue_striker")
+    obs = observations(weights, source, "soccer", "blue_striker")
     actor = NumpyActor(weights)
     expected, _ = actor.act(obs, np.random.default_rng(0), deterministic=True)
     action, logits = onnx_policy(weights).run("p", obs)
@@ -110,7 +91,15 @@ def test_deterministic_box_head_matches_the_numpy_actor():
         "noise_std": np.float32(0.1),
     }
     weights = ActorWeights("deterministic", arrays)
-    obs = random_obs(5)
+    obs = random_observations(5)
     expected, _ = NumpyActor(weights).act(obs, rng, deterministic=True)
     action, _ = onnx_policy(weights).run("p", obs)
     assert np.abs(action - expected).max() <= TOL
+
+
+def test_compare_reports_the_errors():
+    weights = trained_like_actor("soccer", "blue_striker")
+    obs = random_observations(weights.arrays["w0"].shape[0], n=500)
+    result = compare(onnx_policy(weights), "p", weights, obs)
+    assert result["observations"] == 500 and result["mismatches"] == 0
+    assert result["action_max_abs"] == 0.0 and result["raw_max_abs"] <= TOL
