@@ -79,3 +79,21 @@ def test_bad_arguments_end_with_one_line(run, tmp_path, capsys, argv, message):
     argv = [a.format(tmp=tmp_path, run=run) for a in argv]
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_serve_config_builder_reads_the_export_and_the_token(run, tmp_path, monkeypatch):
+    from learner.serve.app import build
+
+    out = tmp_path / "export"
+    assert main(["export", str(run), "--out", str(out)]) == 0
+    monkeypatch.setenv("MPO_SERVE_TOKEN", "from-env")
+    args = {"export_dir": str(out), "port": 0, "autoscaling_config": {"max_replicas": 3}}
+    app = build(args)
+    front = app._bound_deployment
+    policies, metadata, token, host, port, _ = front.init_args
+    assert token == "from-env" and host == "0.0.0.0" and port == 0
+    assert set(metadata) == {"attacker", "defender"}
+    config = policies._bound_deployment._deployment_config
+    assert config.autoscaling_config.max_replicas == 3
+    with_file = build({**args, "token_file": str(out / "token")})
+    assert with_file._bound_deployment.init_args[2] == (run / "token").read_text()
