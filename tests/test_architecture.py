@@ -31,7 +31,7 @@ def lint(root: Path) -> subprocess.CompletedProcess:
 def test_the_tree_keeps_every_contract():
     result = lint(ROOT)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "6 kept, 0 broken" in result.stdout
+    assert "7 kept, 0 broken" in result.stdout
 
 
 ALGO = "the algorithm imports neither ray, grpc nor the service"
@@ -48,6 +48,9 @@ PLANTED = [
     ),
     ("learner/eval/matchup.py", "import learner.eval.evaluate", "no import cycles"),
     ("learner/contract/episode.py", "import learner.service.core", "learner in layers"),
+    ("learner/eval/matchup.py", "import learner.serve.export", "learner in layers"),
+    ("learner/serve/graph.py", "import ray", "exported policies"),
+    ("learner/serve/policies.py", "import grpc", "exported policies"),
     ("envs/usv/rewards.py", "import learner.contract.columns", "envs import nothing of ours"),
     ("learner/service/core.py", "import scene_workers.client", "only the composition root"),
     ("scene_workers/client.py", "import learner.algo.ppo", "scene workers use only the contract"),
