@@ -18,6 +18,7 @@ that gRPC itself answers UNAVAILABLE.
 from __future__ import annotations
 
 import hmac
+import json
 import logging
 import threading
 from collections.abc import Callable
@@ -91,8 +92,6 @@ class PolicyServicer(serve_pb2_grpc.PolicyServicer):
         )
 
     def ListPolicies(self, request, context) -> spb.PolicyList:
-        import json
-
         return spb.PolicyList(
             policies=[
                 spb.PolicyInfo(policy_id=pid, kind=m["kind"], metadata_json=json.dumps(m))

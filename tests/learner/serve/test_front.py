@@ -137,3 +137,11 @@ def test_health_serving_while_up_not_serving_while_draining(front):
     assert server.wait(0)
     assert code_of(lambda: client.status(timeout=1.0)) == grpc.StatusCode.UNAVAILABLE
     no_token.close()
+
+
+def test_list_policies_gives_each_ones_metadata(front):
+    _, client, _ = front
+    reply = client.stub.ListPolicies(spb.ListPoliciesRequest(), metadata=client.metadata)
+    kinds = {p.policy_id: p.kind for p in reply.policies}
+    assert kinds == {"attacker": "attacker", "blue_striker": "striker"}
+    assert '"weights_version": 7' in reply.policies[0].metadata_json
