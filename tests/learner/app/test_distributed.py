@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import signal
 import time
 import urllib.request
@@ -119,14 +120,19 @@ def test_killed_worker_comes_back_and_metrics_appear(ray_session, tmp_path, caps
     assert removed is not None and removed["error"] is None and removed["done"]
     assert removed["pushed"] == removed["episodes"]  # it finished and pushed every episode
     assert status["episodes_lost"] == 1
+    # exact names, as deploy/grafana's board and Ray's dashboards query them (a mismatched
+    # opentelemetry exporter once wrote ray_mpo_policy_lag_1, ray_mpo_env_steps_1_total)
+    names = {
+        re.split(r"[{ ]", line, maxsplit=1)[0] for line in text.splitlines() if line[:1] != "#"
+    }
     for name in (
-        "ray_mpo_env_steps",
-        "ray_mpo_episodes",
+        "ray_mpo_env_steps_total",
+        "ray_mpo_episodes_total",
         "ray_mpo_weights_version",
         "ray_mpo_steps_per_second",
         "ray_mpo_policy_return",
         "ray_mpo_policy_lag",
     ):
-        assert name in text, name
+        assert name in names, (name, sorted(n for n in names if "mpo" in n))
     # the killed incarnation's pushed count died with it: check the learner's own sum
     assert counts_add_up(status)
