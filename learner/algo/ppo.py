@@ -17,6 +17,7 @@ import torch
 
 from learner.algo.gae import gae
 from learner.algo.networks import Actor, Critic
+from learner.algo.ppo_fast import train_stacked
 from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
 from learner.algo.selector import Selected, select, snapshot_donors
 from learner.contract import columns as C
@@ -67,10 +68,17 @@ class PPOAlgorithm:
         left = max(1.0 - progress, 0.0)
         lr = self.cfg.lr * (left if self.cfg.lr_schedule == "linear" else 1.0)
         ent_coef = self.cfg.ent_coef * (left if self.cfg.ent_schedule == "linear" else 1.0)
-        for pid, batch in batches.items():
+        for pid in batches:
             for group in self.optims[pid].param_groups:
                 group["lr"] = lr
-            for key, value in self.train_batch(pid, batch, ent_coef).items():
+        if self.cfg.fast_update:  # the same minibatches and math, the policies stacked
+            trained = train_stacked(
+                batches, self.actors, self.critics, self.optims, self.cfg, self.rng, ent_coef
+            )
+        else:
+            trained = {pid: self.train_batch(pid, b, ent_coef) for pid, b in batches.items()}
+        for pid, out in trained.items():
+            for key, value in out.items():
                 stats[f"{pid}/losses/{key}"] = value
             stats[f"{pid}/charts/learning_rate"] = lr
             stats[f"{pid}/charts/ent_coef"] = ent_coef
@@ -165,17 +173,7 @@ class PPOAlgorithm:
         for _ in range(cfg.epochs):
             order = torch.as_tensor(self.rng.permutation(n), device=self.device)
             for start in range(0, n - mb + 1, mb):
-                idx = order[start : start + mb]
-                adv = batch[C.ADVANTAGES][idx]
-                if cfg.norm_adv and mb > 1:
-                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                logp, entropy = actor.log_prob(batch[C.OBS][idx], batch[C.ACTIONS][idx])
-                pg_loss, pg_stats = surrogate_loss(
-                    logp, batch[C.LOGP][idx], adv, cfg.eps(), cfg.ratio_mode
-                )
-                v_loss = value_loss(critic(batch[C.CRITIC_OBS][idx]), batch[C.RETURNS][idx])
-                ent = entropy.mean()
-                loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
+                loss, terms = self.minibatch_loss(pid, batch, order[start : start + mb], ent_coef)
                 optim.zero_grad(set_to_none=True)
                 loss.backward()
                 if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
@@ -185,13 +183,7 @@ class PPOAlgorithm:
                     params = [p for g in optim.param_groups for p in g["params"]]
                     torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
                 optim.step()
-                for key, value in (
-                    ("policy_loss", pg_loss),
-                    ("value_loss", v_loss),
-                    ("entropy", ent),
-                    ("approx_kl", pg_stats["approx_kl"]),
-                    ("clipfrac", pg_stats["clipfrac"]),
-                ):
+                for key, value in terms.items():
                     sums[key] = sums.get(key, 0.0) + float(value.detach())
                 steps += 1
         out = {key: value / max(steps, 1) for key, value in sums.items()}
@@ -200,6 +192,22 @@ class PPOAlgorithm:
         )
         out["samples"] = float(n)
         return out
+
+    def minibatch_loss(
+        self, pid: str, batch: dict[str, torch.Tensor], idx: torch.Tensor, ent_coef: float
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The PPO loss of one minibatch ``idx`` of ``batch`` (clipped surrogate +
+        ``vf_coef`` x value loss - ``ent_coef`` x entropy) and its terms, by CleanRL's names."""
+        cfg = self.cfg
+        adv = batch[C.ADVANTAGES][idx]
+        if cfg.norm_adv and len(idx) > 1:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        logp, entropy = self.actors[pid].log_prob(batch[C.OBS][idx], batch[C.ACTIONS][idx])
+        pg_loss, pg_stats = surrogate_loss(logp, batch[C.LOGP][idx], adv, cfg.eps(), cfg.ratio_mode)
+        v_loss = value_loss(self.critics[pid](batch[C.CRITIC_OBS][idx]), batch[C.RETURNS][idx])
+        ent = entropy.mean()
+        loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
+        return loss, {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": ent, **pg_stats}
 
     # -- checkpoints ----------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

@@ -10,6 +10,9 @@ Two ratio modes (SPEC section 1):
 
 Both are safe when probabilities are tiny: log-ratios are clamped before
 ``exp`` and log-probs before they become probabilities.
+
+The means run over the minibatch dimensions only: leading dimensions (the policies of the
+stacked update, ``ppo_fast``) give one loss per policy.
 """
 
 from __future__ import annotations
@@ -27,35 +30,35 @@ def surrogate_loss(
     eps: float,
     mode: str = "ratio",
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """Clipped policy loss. ``logp``, ``logp_old``: [B, K] per action dimension
-    (K = 1 for Discrete); ``adv``: [B]. Returns the loss and statistics
+    """Clipped policy loss. ``logp``, ``logp_old``: [..., B, K] per action dimension
+    (K = 1 for Discrete); ``adv``: [..., B]. Returns the loss [...] and statistics
     (``approx_kl``, ``clipfrac``) as in CleanRL."""
     if mode == "ratio":
         log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
         ratio = log_ratio.exp()
         unclipped = ratio * adv
         clipped = ratio.clamp(1.0 - eps, 1.0 + eps) * adv
-        loss = -torch.min(unclipped, clipped).mean()
-        clipfrac = ((ratio - 1.0).abs() > eps).float().mean()
+        loss = -torch.min(unclipped, clipped).mean(-1)
+        clipfrac = ((ratio - 1.0).abs() > eps).float().mean(-1)
     elif mode == "difference":
         diff = logp.clamp(max=LOGP_MAX).exp() - logp_old.clamp(max=LOGP_MAX).exp()
         a = adv.unsqueeze(-1)
         unclipped = diff * a
         clipped = diff.clamp(-eps, eps) * a
-        loss = -torch.min(unclipped, clipped).mean()
-        clipfrac = (diff.abs() > eps).float().mean()
+        loss = -torch.min(unclipped, clipped).mean((-2, -1))
+        clipfrac = (diff.abs() > eps).float().mean((-2, -1))
         log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
     else:
         raise ValueError(f"ratio_mode: unknown {mode!r}")
     with torch.no_grad():
         # http://joschu.net/blog/kl-approx.html, the estimator CleanRL logs
-        approx_kl = ((log_ratio.exp() - 1.0) - log_ratio).mean()
+        approx_kl = ((log_ratio.exp() - 1.0) - log_ratio).mean(-1)
     return loss, {"approx_kl": approx_kl.detach(), "clipfrac": clipfrac.detach()}
 
 
 def value_loss(values: torch.Tensor, returns: torch.Tensor) -> torch.Tensor:
-    """0.5 * mean squared error of V against the GAE returns."""
-    return 0.5 * (values - returns).pow(2).mean()
+    """0.5 * mean squared error of V against the GAE returns, over the last dimension."""
+    return 0.5 * (values - returns).pow(2).mean(-1)
 
 
 def explained_variance(values, returns) -> float:

@@ -56,6 +56,11 @@ class PPOConfig:
     layers: int = 3  # hidden layers of actor and critic (Sec. 4.2)
     critic: str = "central"  # "central": own + all other obs of the scene (CTDE); "local"
     init_log_std: float = -0.5  # initial log std of Gaussian actors
+    # True: the policies of one architecture train together, their networks stacked (one
+    # batched matmul per layer for all of them, one fused Adam step; learner/algo/ppo_fast.py):
+    # the same minibatches, losses, clips and Adam steps per policy as False, the plain loop
+    # of train_batch per policy (equal to float tolerance: tests/learner/algo/test_ppo_fast.py)
+    fast_update: bool = False
 
     def eps(self) -> float:
         if self.clip_eps is not None:

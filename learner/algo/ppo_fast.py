@@ -1,0 +1,300 @@
+"""The PPO epochs of several policies at once (``ppo.fast_update``), at the same math.
+
+``PPOAlgorithm.train_batch`` trains one policy at a time: per minibatch a forward and a
+backward pass of its actor and critic, a gradient clip and an Adam step, each some dozens
+of small torch calls. Here the policies of one architecture (the same parameter shapes,
+head and minibatch size) train together: their actor and critic parameters lie in one
+[P, D] buffer, a row per policy, and each layer is one batched matmul over the P policies.
+Per policy, everything is what the plain loop does:
+
+- the same minibatches in the same order: each epoch's permutation is drawn from the
+  algorithm's generator in the order ``update`` draws them (policy by policy, epoch by
+  epoch), and policy p's k-th step is on its own k-th minibatch. A policy with fewer
+  minibatches than others of its group sits its last steps out: rows are ordered by step
+  count, so the policies still training are always a prefix ``[:a]``;
+- the same loss, ``surrogate_loss`` and ``value_loss`` with one value per policy, whose
+  sum is differentiated (each policy's parameters get only its own loss's gradient);
+- the gradient-norm clip per policy, actor and critic apart or jointly (``ppo.grad_clip``);
+- Adam per policy with its own step count (torch's fused Adam, a row per policy).
+
+The parameters and Adam's moments are copied in from the policies' modules and optimisers
+before the epochs and back after, so the plain path and checkpoints see the usual state.
+The statistics are summed on the device and read once, at the end.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from learner.algo.networks import Actor, Critic
+from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
+from learner.contract import columns as C
+from learner.contract.config import PPOConfig
+
+LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+TERMS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")  # train_batch's
+TRAINED = (C.OBS, C.CRITIC_OBS, C.ACTIONS, C.LOGP, C.ADVANTAGES, C.RETURNS)
+
+
+def train_stacked(
+    batches: dict[str, dict[str, torch.Tensor]],
+    actors: dict[str, Actor],
+    critics: dict[str, Critic],
+    optims: dict[str, torch.optim.Optimizer],
+    cfg: PPOConfig,
+    rng: np.random.Generator,
+    ent_coef: float,
+) -> dict[str, dict[str, float]]:
+    """What ``train_batch(pid, batch, ent_coef)`` gives for each policy of ``batches`` in
+    turn (statistics, parameters, Adam state, ``rng`` after), the policies of one
+    architecture trained together."""
+    orders = {
+        pid: [rng.permutation(int(batch[C.OBS].shape[0])) for _ in range(cfg.epochs)]
+        for pid, batch in batches.items()
+    }
+    groups: dict[tuple, list[str]] = {}
+    for pid, batch in batches.items():
+        key = _signature(actors[pid], critics[pid], optims[pid], batch, cfg)
+        groups.setdefault(key, []).append(pid)
+    out: dict[str, dict[str, float]] = {}
+    for pids in groups.values():
+        # the most minibatches first, so that the policies still training are a prefix
+        pids.sort(key=lambda p: -int(batches[p][C.OBS].shape[0]))
+        group = StackedGroup(
+            [actors[p] for p in pids], [critics[p] for p in pids], [optims[p] for p in pids]
+        )
+        stats = group.train([batches[p] for p in pids], [orders[p] for p in pids], cfg, ent_coef)
+        group.write_back()
+        out.update(zip(pids, stats, strict=True))
+    return {pid: out[pid] for pid in batches}
+
+
+def _signature(actor, critic, optim, batch, cfg: PPOConfig) -> tuple:
+    """Policies with equal signatures can be stacked: the same shapes, head, minibatch size
+    and Adam settings."""
+    group = optim.param_groups[0]
+    n = int(batch[C.OBS].shape[0])
+    return (
+        actor.discrete,
+        tuple(tuple(p.shape) for p in (*actor.parameters(), *critic.parameters())),
+        min(cfg.minibatch_size, n),
+        group["lr"],
+        tuple(group["betas"]),
+        group["eps"],
+    )
+
+
+class StackedGroup:
+    """The actors and critics of P policies of one architecture, their parameters stacked:
+    row p of ``flat`` [P, D] holds policy p's actor parameters, then its critic's, in
+    ``parameters()`` order."""
+
+    def __init__(self, actors: list[Actor], critics: list[Critic], optims: list):
+        self.actors, self.critics, self.optims = actors, critics, optims
+        self.discrete = actors[0].discrete
+        names = [name for name, _ in actors[0].named_parameters()]
+        self.n_actor = len(names)
+        self.log_std_at = None if self.discrete else names.index("log_std")
+        self.shapes = [p.shape for p in _params(actors[0], critics[0])]
+        self.sizes = [math.prod(s) for s in self.shapes]
+        self.actor_size = sum(self.sizes[: self.n_actor])
+        with torch.no_grad():
+            self.flat = torch.stack(
+                [_row(_params(a, c)) for a, c in zip(actors, critics, strict=True)]
+            )
+        self.grad = torch.zeros_like(self.flat)
+        self._leaves: dict[int, list[torch.Tensor]] = {}
+        # Adam's parameters: one row per policy, so that each keeps its own step count
+        self.rows = [self.flat[p].requires_grad_() for p in range(len(actors))]
+        group = optims[0].param_groups[0]
+        self.adam = torch.optim.Adam(
+            self.rows, lr=group["lr"], betas=group["betas"], eps=group["eps"], fused=True
+        )
+        for row, actor, critic, optim in zip(self.rows, actors, critics, optims, strict=True):
+            self.adam.state[row] = _adam_row(optim, _params(actor, critic), row)
+
+    def leaves(self, a: int) -> list[torch.Tensor]:
+        """The first ``a`` policies' parameters as [a, *shape] views of ``flat``, each a
+        leaf of the graph (one set per prefix length, made once)."""
+        if a not in self._leaves:
+            self._leaves[a] = [v.requires_grad_() for v in self.split(self.flat[:a])]
+        return self._leaves[a]
+
+    def split(self, rows: torch.Tensor) -> list[torch.Tensor]:
+        """``rows`` [a, D] (or [D]) as views, one per parameter, [a, *shape] (or shape)."""
+        views, start = [], 0
+        lead = rows.shape[:-1]
+        for shape, size in zip(self.shapes, self.sizes, strict=True):
+            views.append(rows[..., start : start + size].view(*lead, *shape))
+            start += size
+        return views
+
+    # -- the loss ---------------------------------------------------------------
+    def losses(
+        self, leaves: list[torch.Tensor], data: dict[str, torch.Tensor], cfg: PPOConfig, ent_coef
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``minibatch_loss`` of each of the first ``a`` policies, on ``data`` [a, mb, ...]:
+        the losses [a] and the terms [a, 5] (``TERMS``)."""
+        actor, critic = leaves[: self.n_actor], leaves[self.n_actor :]
+        adv = data[C.ADVANTAGES]
+        if cfg.norm_adv and adv.shape[-1] > 1:
+            adv = (adv - adv.mean(-1, keepdim=True)) / (adv.std(-1, keepdim=True) + 1e-8)
+        if self.discrete:
+            logp, entropy = _categorical(_mlp(data[C.OBS], actor), data[C.ACTIONS])
+        else:
+            log_std = actor[self.log_std_at]
+            layers = [t for i, t in enumerate(actor) if i != self.log_std_at]
+            logp, entropy = _gaussian(_mlp(data[C.OBS], layers), log_std, data[C.ACTIONS])
+        pg_loss, pg_stats = surrogate_loss(logp, data[C.LOGP], adv, cfg.eps(), cfg.ratio_mode)
+        values = _mlp(data[C.CRITIC_OBS], critic).squeeze(-1)
+        v_loss = value_loss(values, data[C.RETURNS])
+        ent = entropy.mean(-1)
+        loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
+        terms = [pg_loss, v_loss, ent, pg_stats["approx_kl"], pg_stats["clipfrac"]]
+        return loss, torch.stack(terms, -1).detach()
+
+    # -- the epochs -------------------------------------------------------------
+    def train(
+        self,
+        batches: list[dict[str, torch.Tensor]],
+        orders: list[list[np.ndarray]],
+        cfg: PPOConfig,
+        ent_coef: float,
+    ) -> list[dict[str, float]]:
+        """``cfg.epochs`` passes over each policy's batch, in the minibatches of its
+        permutations ``orders``; each policy's statistics as ``train_batch`` gives them."""
+        mb = min(cfg.minibatch_size, int(batches[0][C.OBS].shape[0]))
+        steps = [len(order) * (len(order[0]) // mb) for order in orders]
+        assert steps == sorted(steps, reverse=True), "the policies with most steps first"
+        data = _schedule(batches, orders, mb, max(steps))
+        sums = torch.zeros(len(steps), len(TERMS), device=self.flat.device)
+        active = 0
+        for k in range(max(steps)):
+            a = sum(s > k for s in steps)
+            if a != active:  # Adam steps the rows with a gradient only
+                for p, row in enumerate(self.rows):
+                    row.grad = self.grad[p] if p < a else None
+                active = a
+            leaves = self.leaves(a)
+            loss, terms = self.losses(leaves, {c: d[k, :a] for c, d in data.items()}, cfg, ent_coef)
+            grads = torch.autograd.grad(loss.sum(), leaves)
+            grad = self.grad[:a]
+            torch.cat([g.flatten(1) for g in grads], 1, out=grad)
+            if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
+                _clip_rows(grad[:, : self.actor_size], cfg.max_grad_norm)
+                _clip_rows(grad[:, self.actor_size :], cfg.max_grad_norm)
+            else:
+                _clip_rows(grad, cfg.max_grad_norm)
+            self.adam.step()
+            sums[:a] += terms
+        means = (sums / torch.tensor(steps, device=sums.device).unsqueeze(-1)).tolist()
+        stats = []
+        for batch, mean in zip(batches, means, strict=True):
+            out = dict(zip(TERMS, mean, strict=True))
+            out["explained_variance"] = explained_variance(
+                batch[C.VALUES].cpu().numpy(), batch[C.RETURNS].cpu().numpy()
+            )
+            out["samples"] = float(batch[C.OBS].shape[0])
+            stats.append(out)
+        return stats
+
+    def write_back(self) -> None:
+        """The stacked parameters and Adam state into each policy's modules and optimiser."""
+        with torch.no_grad():
+            for row, actor, critic, optim in zip(
+                self.rows, self.actors, self.critics, self.optims, strict=True
+            ):
+                state = self.adam.state[row]
+                step = float(state["step"])
+                for param, value, m, v in zip(
+                    _params(actor, critic),
+                    self.split(row),
+                    self.split(state["exp_avg"]),
+                    self.split(state["exp_avg_sq"]),
+                    strict=True,
+                ):
+                    param.copy_(value)
+                    optim.state[param] = {
+                        "step": torch.tensor(step, dtype=torch.float32),
+                        "exp_avg": m.clone(),
+                        "exp_avg_sq": v.clone(),
+                    }
+
+
+# -- the pieces, on stacked tensors ---------------------------------------------------
+def _params(actor: Actor, critic: Critic) -> list[torch.nn.Parameter]:
+    return [*actor.parameters(), *critic.parameters()]
+
+
+def _row(tensors) -> torch.Tensor:
+    return torch.cat([t.detach().reshape(-1) for t in tensors])
+
+
+def _adam_row(optim, params, row: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The plain optimiser's state of ``params`` (all stepped together) as one row's."""
+    states = [optim.state.get(p, {}) for p in params]
+    if not states[0]:  # never stepped
+        return {
+            "step": torch.zeros((), dtype=torch.float32, device=row.device),
+            "exp_avg": torch.zeros_like(row, memory_format=torch.contiguous_format),
+            "exp_avg_sq": torch.zeros_like(row, memory_format=torch.contiguous_format),
+        }
+    return {
+        "step": torch.tensor(float(states[0]["step"]), dtype=torch.float32, device=row.device),
+        "exp_avg": _row(s["exp_avg"] for s in states),
+        "exp_avg_sq": _row(s["exp_avg_sq"] for s in states),
+    }
+
+
+def _schedule(batches, orders, mb: int, steps: int) -> dict[str, torch.Tensor]:
+    """Each trained column as [steps, P, mb, ...]: ``[k, p]`` is policy p's k-th minibatch
+    (epoch by epoch, ``range(0, n - mb + 1, mb)`` of each permutation, as ``train_batch``);
+    past a policy's last step, zeros that are never read."""
+    data = {}
+    for col in TRAINED:
+        first = batches[0][col]
+        data[col] = first.new_zeros((steps, len(batches), mb, *first.shape[1:]))
+    for p, (batch, order) in enumerate(zip(batches, orders, strict=True)):
+        per_epoch = len(order[0]) // mb
+        idx = np.concatenate([perm[: per_epoch * mb] for perm in order])
+        idx = torch.as_tensor(idx, device=batch[C.OBS].device).view(-1, mb)
+        for col in TRAINED:
+            data[col][: len(idx), p] = batch[col][idx]
+    return data
+
+
+def _mlp(x: torch.Tensor, layers: list[torch.Tensor]) -> torch.Tensor:
+    """``networks.mlp`` with stacked weights [a, out, in] and biases [a, out] (``layers``
+    alternating) on x [a, B, in]: tanh after every layer but the last."""
+    last = len(layers) - 2
+    for i in range(0, len(layers), 2):
+        x = torch.baddbmm(layers[i + 1].unsqueeze(1), x, layers[i].transpose(1, 2))
+        if i < last:
+            x = torch.tanh(x)
+    return x
+
+
+def _gaussian(mean: torch.Tensor, log_std: torch.Tensor, actions: torch.Tensor):
+    """``Actor.log_prob`` of the diagonal Gaussian, stacked: logp [a, B, K], entropy [a, B]
+    (``torch.distributions.Normal``'s formulas, the log-std clamped as there)."""
+    log_std = log_std.clamp(-5.0, 2.0).unsqueeze(1)
+    z = (actions - mean) / log_std.exp()
+    logp = -0.5 * z * z - log_std - LOG_SQRT_2PI
+    entropy = (0.5 + LOG_SQRT_2PI + log_std).sum(-1).expand(mean.shape[:-1])
+    return logp, entropy
+
+
+def _categorical(logits: torch.Tensor, actions: torch.Tensor):
+    """``Actor.log_prob`` of the categorical, stacked: logp [a, B, 1], entropy [a, B]."""
+    logp_all = torch.log_softmax(logits, -1)
+    logp = logp_all.gather(-1, actions.long().unsqueeze(-1))
+    return logp, -(logp_all.exp() * logp_all).sum(-1)
+
+
+def _clip_rows(grad: torch.Tensor, max_norm: float) -> None:
+    """``clip_grad_norm_`` of each row of ``grad`` [a, D] on its own, in place."""
+    norm = torch.linalg.vector_norm(grad, dim=1, keepdim=True)
+    grad.mul_((max_norm / (norm + 1e-6)).clamp(max=1.0))

@@ -1,0 +1,166 @@
+"""The stacked PPO update (``ppo.fast_update``) against the plain loop of ``train_batch``:
+the same seed and batches give the same losses, gradients, parameters, Adam state and
+generator state, for both heads, both ratio modes and both gradient clips, with policies
+of different batch sizes (so different numbers of minibatches) and architectures."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+import envs
+from learner.algo.factory import make_algorithm
+from learner.algo.ppo import PPOAlgorithm
+from learner.algo.ppo_fast import TERMS, StackedGroup, train_stacked
+from learner.contract import columns as C
+from learner.contract.config import PPOConfig, SelectorConfig, TrainConfig
+from learner.contract.mapping import PolicySpec
+from learner.contract.problem import build_problem
+from learner.contract.runner import SceneRunner, collect
+
+ATOL = 1e-5
+OBS, ACT = 5, 3
+# policy: (observation size, transitions in its batch); "c" has another architecture
+POLICIES = {"a": (OBS, 300), "b": (OBS, 170), "c": (OBS + 2, 200)}
+
+
+def _algo(head: str, mode: str, clip: str, pids=("a", "b")) -> PPOAlgorithm:
+    act_space = gym.spaces.Discrete(ACT) if head == "categorical" else gym.spaces.Box(-1, 1, (ACT,))
+    specs = {}
+    for pid in pids:
+        obs_dim = POLICIES[pid][0]
+        obs_space = gym.spaces.Box(-1.0, 1.0, (obs_dim,), np.float32)
+        specs[pid] = PolicySpec(pid, pid, obs_space, act_space, critic_dim=2 * obs_dim)
+    cfg = PPOConfig(
+        hidden=32, minibatch_size=64, epochs=2, ratio_mode=mode, grad_clip=clip, lr=1e-3
+    )
+    return PPOAlgorithm(specs, None, cfg, SelectorConfig(), seed=3)
+
+
+@torch.no_grad()
+def _batches(algo: PPOAlgorithm, seed: int = 0) -> dict[str, dict[str, torch.Tensor]]:
+    """A batch per policy: actions drawn from its actor, behaviour log-probs near its own
+    (the batches are only read: both paths train on the same)."""
+    gen = torch.Generator().manual_seed(seed)
+    out = {}
+    for pid, actor in algo.actors.items():
+        obs_dim, n = POLICIES[pid]
+        obs = torch.randn(n, obs_dim, generator=gen)
+        dist = actor.distribution(obs)
+        actions = dist.sample()
+        logp, _ = actor.log_prob(obs, actions)
+        out[pid] = {
+            C.OBS: obs,
+            C.CRITIC_OBS: torch.randn(n, 2 * obs_dim, generator=gen),
+            C.ACTIONS: actions,
+            C.LOGP: logp + 0.3 * torch.randn(logp.shape, generator=gen),
+            C.ADVANTAGES: torch.randn(n, generator=gen),
+            C.RETURNS: torch.randn(n, generator=gen),
+            C.VALUES: torch.randn(n, generator=gen),
+            C.BORROWED: torch.zeros(n, dtype=torch.bool),
+        }
+    return out
+
+
+def _assert_same_state(plain: PPOAlgorithm, fast: PPOAlgorithm) -> None:
+    for pid in plain.actors:
+        for module in ("actors", "critics"):
+            got = getattr(fast, module)[pid].state_dict()
+            for name, want in getattr(plain, module)[pid].state_dict().items():
+                torch.testing.assert_close(got[name], want, atol=ATOL, rtol=0, msg=name)
+        want_params = [*plain.actors[pid].parameters(), *plain.critics[pid].parameters()]
+        got_params = [*fast.actors[pid].parameters(), *fast.critics[pid].parameters()]
+        for w, g in zip(want_params, got_params, strict=True):
+            want, got = plain.optims[pid].state[w], fast.optims[pid].state[g]
+            assert float(got["step"]) == float(want["step"])
+            torch.testing.assert_close(got["exp_avg"], want["exp_avg"], atol=ATOL, rtol=0)
+            torch.testing.assert_close(got["exp_avg_sq"], want["exp_avg_sq"], atol=ATOL, rtol=0)
+    assert fast.rng.bit_generator.state == plain.rng.bit_generator.state
+
+
+@pytest.mark.parametrize("head", ["gaussian", "categorical"])
+@pytest.mark.parametrize("mode", ["ratio", "difference"])
+def test_one_minibatch_gives_the_same_losses_and_gradients(head, mode):
+    algo = _algo(head, mode, "separate")
+    batches = _batches(algo)
+    pids = ["a", "b"]
+    group = StackedGroup(
+        [algo.actors[p] for p in pids],
+        [algo.critics[p] for p in pids],
+        [algo.optims[p] for p in pids],
+    )
+    idx = {
+        p: torch.as_tensor(np.random.default_rng(1).permutation(POLICIES[p][1])[:64]) for p in pids
+    }
+    data = {col: torch.stack([batches[p][col][idx[p]] for p in pids]) for col in batches["a"]}
+    leaves = group.leaves(2)
+    loss, terms = group.losses(leaves, data, algo.cfg, ent_coef=0.05)
+    grads = torch.autograd.grad(loss.sum(), leaves)
+    for p, pid in enumerate(pids):
+        params = [*algo.actors[pid].parameters(), *algo.critics[pid].parameters()]
+        want_loss, want_terms = algo.minibatch_loss(pid, batches[pid], idx[pid], 0.05)
+        want_grads = torch.autograd.grad(want_loss, params)
+        torch.testing.assert_close(loss[p], want_loss, atol=ATOL, rtol=0)
+        for i, name in enumerate(TERMS):
+            torch.testing.assert_close(terms[p, i], want_terms[name], atol=ATOL, rtol=0)
+        for g, want in zip(grads, want_grads, strict=True):
+            torch.testing.assert_close(g[p], want, atol=ATOL, rtol=0)
+        assert float(want_loss.detach().abs()) > 1e-3  # not a trivially zero comparison
+
+
+@pytest.mark.parametrize("head", ["gaussian", "categorical"])
+@pytest.mark.parametrize("mode", ["ratio", "difference"])
+@pytest.mark.parametrize("clip", ["separate", "joint"])
+def test_two_updates_give_the_same_statistics_parameters_and_adam_state(head, mode, clip):
+    plain, fast = _algo(head, mode, clip), _algo(head, mode, clip)
+    for seed in (0, 1):  # the second starts from a non-empty Adam state
+        batches = _batches(plain, seed)
+        want = {pid: plain.train_batch(pid, b, 0.02) for pid, b in batches.items()}
+        got = train_stacked(
+            batches, fast.actors, fast.critics, fast.optims, fast.cfg, fast.rng, 0.02
+        )
+        assert list(got) == list(want)
+        for pid in want:
+            assert list(got[pid]) == list(want[pid])
+            assert got[pid] == pytest.approx(want[pid], abs=ATOL, nan_ok=True)
+        assert want["a"]["clipfrac"] > 0  # the clip was at work
+        _assert_same_state(plain, fast)
+
+
+def test_policies_of_other_architectures_train_in_their_own_group():
+    plain = _algo("gaussian", "ratio", "separate", ("c", "a", "b"))
+    fast = _algo("gaussian", "ratio", "separate", ("c", "a", "b"))
+    batches = _batches(plain)
+    want = {pid: plain.train_batch(pid, b, 0.01) for pid, b in batches.items()}
+    got = train_stacked(batches, fast.actors, fast.critics, fast.optims, fast.cfg, fast.rng, 0.01)
+    assert list(got) == ["c", "a", "b"]
+    for pid in want:
+        assert got[pid] == pytest.approx(want[pid], abs=ATOL, nan_ok=True)
+    _assert_same_state(plain, fast)
+
+
+def test_update_with_the_fast_path_is_the_plain_update():
+    """``PPOAlgorithm.update`` on recorded episodes of a discrete toy scene, both ways."""
+    algos = []
+    for fast_update in (False, True):
+        cfg = TrainConfig.from_dict(
+            {
+                "env": "tests.support.toy_env:WalkEnv",
+                "eval_episodes": 0,
+                "ppo": {
+                    "hidden": 16,
+                    "minibatch_size": 32,
+                    "epochs": 2,
+                    "fast_update": fast_update,
+                },
+            }
+        )
+        problem = build_problem(cfg)
+        algos.append(make_algorithm(cfg, problem.specs, problem.mapping))
+    runner = SceneRunner(envs.make(cfg.env), problem.mapping, 0, 0, worker_id="scene-0")
+    runner.set_weights(algos[0].actor_weights(), 0)
+    episodes = collect([runner], 400)
+    plain, fast = (algo.update(episodes, 0.25) for algo in algos)
+    assert list(fast) == list(plain)
+    assert fast == pytest.approx(plain, abs=ATOL, nan_ok=True)
+    _assert_same_state(*algos)
