@@ -20,7 +20,9 @@ and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
    batches ``update`` would build from one round of episodes (selection, GAE and batching
    not timed; ``update()`` as a whole is timed once, apart), against a bare torch loop over
    copies of the same ``Actor``/``Critic``, same minibatch size, epochs, loss terms, Adam and
-   gradient clip. ``torch.set_num_threads(1)`` for both.
+   gradient clip; and against ``ppo_fast.train_stacked`` (``ppo.fast_update``: the policies
+   stacked, the same math) on a copy of the algorithm. ``torch.set_num_threads(1)`` for all
+   three (``--update-threads``).
 5. ``broadcast``: one weights version: exporting the actors, ``encode_weights`` +
    ``SerializeToString``, and, with ``serve()`` in this process and a ``LearnerClient``
    weights stream open on loopback, the time from ``core.publish()`` of a bumped version
@@ -66,6 +68,7 @@ import torch
 
 import envs
 from learner.algo.factory import make_algorithm
+from learner.algo.ppo_fast import train_stacked
 from learner.contract.config import PPOConfig, TrainConfig, merge
 from learner.contract.inference import NumpyActor
 from learner.contract.problem import Problem, build_problem
@@ -82,6 +85,7 @@ TIGHT_TARGET = 15_000.0  # env steps/s of one scene on one core
 SYSTEM_TARGET = 0.80  # accepted steps/s of M = 2 ingesting, over 2 x tight
 TRAIN_TARGET = 2_000.0  # env steps/s end to end, training
 UPDATE_TARGET = 0.90  # learner samples/s over bare torch samples/s
+FAST_TARGET = 2.0  # fast-path samples/s over bare torch samples/s (issue 14)
 COLUMNS = ("measurement", "value", "unit", "target", "ratio/pass")
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -413,14 +417,16 @@ def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOCon
             optim.step()
 
 
-def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
-    torch.set_num_threads(1)
+def measure_update(round_steps: int, repeats: int, seed: int, threads: int) -> dict[str, Any]:
+    torch.set_num_threads(threads)
     cfg = usv_cfg(seed=seed, steps_per_round=round_steps)
     problem = build_problem(cfg)
     algo = make_algorithm(cfg, problem.specs, problem.mapping)
     episodes = record_episodes(problem, algo.actor_weights(), round_steps, 2, seed)
     # the batches update() would train on (its preparation, not timed here)
     batches, _ = algo.batches(episodes)
+    fast = copy.deepcopy(algo)  # the stacked update (ppo.fast_update) on its own copy
+    fast_args = (fast.actors, fast.critics, fast.optims, fast.cfg, fast.rng, cfg.ppo.ent_coef)
     bare = {}
     for pid in batches:
         actor, critic = copy.deepcopy(algo.actors[pid]), copy.deepcopy(algo.critics[pid])
@@ -429,7 +435,7 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
         )
         bare[pid] = (actor, critic, optim)
     ppo = cfg.ppo
-    learner_s, bare_s = [], []
+    learner_s, bare_s, fast_s = [], [], []
     samples = 0
     for batch in batches.values():
         n = int(batch["obs"].shape[0])
@@ -444,12 +450,20 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
         for pid, batch in batches.items():
             bare_train(*bare[pid], batch, ppo)
         bare_s.append(time.perf_counter() - start)
-    start = time.perf_counter()
-    algo.update(episodes, 0.0)
-    full_s = time.perf_counter() - start
+        start = time.perf_counter()
+        train_stacked(batches, *fast_args)
+        fast_s.append(time.perf_counter() - start)
+    full_s = {}
+    for fast_update in (False, True):
+        algo.cfg = dataclasses.replace(algo.cfg, fast_update=fast_update)
+        start = time.perf_counter()
+        algo.update(episodes, 0.0)
+        full_s[fast_update] = time.perf_counter() - start
     learner_rate, bare_rate = samples / min(learner_s), samples / min(bare_s)
+    fast_rate = samples / min(fast_s)
     return {
-        "timed": "PPOAlgorithm.train_batch(pid, batch) for each policy, on update()'s batches",
+        "timed": "PPOAlgorithm.train_batch(pid, batch) for each policy, on update()'s batches; "
+        "fast: ppo_fast.train_stacked(batches, ...)",
         "round_env_steps": sum(ep.num_steps for ep in episodes),
         "episodes": len(episodes),
         "batch_transitions": {pid: int(b["obs"].shape[0]) for pid, b in batches.items()},
@@ -461,8 +475,12 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
         "learner_samples_per_s": learner_rate,
         "bare_samples_per_s": bare_rate,
         "ratio": learner_rate / bare_rate,
-        "full_update_seconds": full_s,
-        "full_update_env_steps_per_s": sum(ep.num_steps for ep in episodes) / full_s,
+        "fast_seconds": fast_s,
+        "fast_samples_per_s": fast_rate,
+        "fast_over_bare": fast_rate / bare_rate,
+        "full_update_seconds": full_s[False],
+        "full_update_env_steps_per_s": sum(ep.num_steps for ep in episodes) / full_s[False],
+        "full_fast_update_seconds": full_s[True],
         "torch_threads": torch.get_num_threads(),
     }
 
@@ -689,7 +707,15 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
             f"learner >= {UPDATE_TARGET:.0%}",
             f"{up['ratio']:.2f} {'pass' if up['ratio'] >= UPDATE_TARGET else 'below'}",
         )
+        row(
+            "fast path (ppo.fast_update)",
+            up["fast_samples_per_s"],
+            "samples/s",
+            f">= {FAST_TARGET:.0f} x bare",
+            _judge(up["fast_over_bare"], FAST_TARGET),
+        )
         row("  whole update() of the round", up["full_update_seconds"], "s", fmt=".2f")
+        row("  whole update(), fast path", up["full_fast_update_seconds"], "s", fmt=".2f")
     b = results.get("broadcast", {})
     if "error" in b:
         row("weights broadcast", None, "", "", b["error"])
@@ -740,6 +766,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-scenes", type=int, nargs="+", default=[2])
     parser.add_argument("--round-steps", type=int, default=TrainConfig().steps_per_round)
     parser.add_argument("--update-repeats", type=int, default=2)
+    parser.add_argument("--update-threads", type=int, default=1, help="torch threads, update")
     parser.add_argument("--broadcast-repeats", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=10_000, help="ingest")
     parser.add_argument("--streams", type=int, default=4, help="ingest")
@@ -764,7 +791,12 @@ def main(argv: list[str] | None = None) -> int:
         results["tight"] = _guard("tight", measure_tight, args.seconds, args.seed)
     if "update" in todo:
         results["update"] = _guard(
-            "update", measure_update, args.round_steps, args.update_repeats, args.seed
+            "update",
+            measure_update,
+            args.round_steps,
+            args.update_repeats,
+            args.seed,
+            args.update_threads,
         )
     if "broadcast" in todo:
         results["broadcast"] = _guard(
@@ -813,6 +845,7 @@ def main(argv: list[str] | None = None) -> int:
             "train_scenes": args.train_scenes,
             "round_steps": args.round_steps,
             "update_repeats": args.update_repeats,
+            "update_threads": args.update_threads,
             "broadcast_repeats": args.broadcast_repeats,
             "ingest_episodes": args.episodes,
             "ingest_streams": args.streams,
@@ -835,6 +868,7 @@ def main(argv: list[str] | None = None) -> int:
             "system_m2_ratio": SYSTEM_TARGET,
             "train_steps_per_s": TRAIN_TARGET,
             "update_ratio": UPDATE_TARGET,
+            "fast_update_over_bare": FAST_TARGET,
         },
         "results": results,
         "table": [dict(zip(COLUMNS, r, strict=True)) for r in rows],

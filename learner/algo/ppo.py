@@ -5,7 +5,8 @@ trajectories the selector chose (paper Sec. 4.2-4.3).
 The update, per policy: values of every chosen trajectory with the policy's own
 critic, GAE, the low-probability filter on borrowed steps, then ``epochs``
 passes of shuffled minibatches of the clipped surrogate, value loss and entropy
-bonus, with one gradient-norm clip.
+bonus, with one gradient-norm clip. With ``ppo.fast_update`` the epochs of the policies of
+one architecture run together, their networks stacked (``ppo_fast``), at the same math.
 """
 
 from __future__ import annotations
