@@ -441,18 +441,18 @@ def measure_update(round_steps: int, repeats: int, seed: int, threads: int) -> d
         n = int(batch["obs"].shape[0])
         mb = min(ppo.minibatch_size, n)
         samples += ppo.epochs * (n // mb) * mb
-    for _ in range(repeats):  # alternate, so that a busy moment hits both alike
-        start = time.perf_counter()
-        for pid, batch in batches.items():
-            algo.train_batch(pid, batch)
-        learner_s.append(time.perf_counter() - start)
-        start = time.perf_counter()
-        for pid, batch in batches.items():
-            bare_train(*bare[pid], batch, ppo)
-        bare_s.append(time.perf_counter() - start)
-        start = time.perf_counter()
-        train_stacked(batches, *fast_args)
-        fast_s.append(time.perf_counter() - start)
+    cpu = {"learner": [], "bare": [], "fast": []}  # process CPU seconds: robust to a busy machine
+
+    def timed(name: str, wall: list[float], run) -> None:
+        start, start_cpu = time.perf_counter(), time.process_time()
+        run()
+        wall.append(time.perf_counter() - start)
+        cpu[name].append(time.process_time() - start_cpu)
+
+    for _ in range(repeats):  # alternate, so that a busy moment hits all alike
+        timed("learner", learner_s, lambda: [algo.train_batch(p, b) for p, b in batches.items()])
+        timed("bare", bare_s, lambda: [bare_train(*bare[p], b, ppo) for p, b in batches.items()])
+        timed("fast", fast_s, lambda: train_stacked(batches, *fast_args))
     full_s = {}
     for fast_update in (False, True):
         algo.cfg = dataclasses.replace(algo.cfg, fast_update=fast_update)
@@ -478,6 +478,10 @@ def measure_update(round_steps: int, repeats: int, seed: int, threads: int) -> d
         "fast_seconds": fast_s,
         "fast_samples_per_s": fast_rate,
         "fast_over_bare": fast_rate / bare_rate,
+        "cpu_seconds": cpu,
+        "fast_over_bare_cpu": min(cpu["bare"]) / min(cpu["fast"]),
+        "fast_over_learner_cpu": min(cpu["learner"]) / min(cpu["fast"]),
+        "load_average": load(),
         "full_update_seconds": full_s[False],
         "full_update_env_steps_per_s": sum(ep.num_steps for ep in episodes) / full_s[False],
         "full_fast_update_seconds": full_s[True],
@@ -714,6 +718,8 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
             f">= {FAST_TARGET:.0f} x bare",
             _judge(up["fast_over_bare"], FAST_TARGET),
         )
+        row("  fast over bare, by CPU time", up["fast_over_bare_cpu"], "x", fmt=".2f")
+        row("  fast over train_batch, by CPU time", up["fast_over_learner_cpu"], "x", fmt=".2f")
         row("  whole update() of the round", up["full_update_seconds"], "s", fmt=".2f")
         row("  whole update(), fast path", up["full_fast_update_seconds"], "s", fmt=".2f")
     b = results.get("broadcast", {})
