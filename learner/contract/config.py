@@ -59,8 +59,9 @@ class PPOConfig:
     # True: the policies of one architecture train together, their networks stacked (one
     # batched matmul per layer for all of them, one fused Adam step; learner/algo/ppo_fast.py):
     # the same minibatches, losses, clips and Adam steps per policy as False, the plain loop
-    # of train_batch per policy (equal to float tolerance: tests/learner/algo/test_ppo_fast.py)
-    fast_update: bool = False
+    # of train_batch per policy (equal to float tolerance: tests/learner/algo/test_ppo_fast.py);
+    # 1.2 x its samples/s by CPU time on the 2-core machine, one thread (see README)
+    fast_update: bool = True
 
     def eps(self) -> float:
         if self.clip_eps is not None:
