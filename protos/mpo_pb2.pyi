@@ -86,18 +86,26 @@ class ActorWeights(_message.Message):
     def __init__(self, policy_id: _Optional[str] = ..., head: _Optional[str] = ..., arrays: _Optional[_Mapping[str, Tensor]] = ...) -> None: ...
 
 class Weights(_message.Message):
-    __slots__ = ("version", "actors", "done", "buffer_full", "plan")
+    __slots__ = ("version", "actors", "done", "buffer_full", "plan", "credit")
     VERSION_FIELD_NUMBER: _ClassVar[int]
     ACTORS_FIELD_NUMBER: _ClassVar[int]
     DONE_FIELD_NUMBER: _ClassVar[int]
     BUFFER_FULL_FIELD_NUMBER: _ClassVar[int]
     PLAN_FIELD_NUMBER: _ClassVar[int]
+    CREDIT_FIELD_NUMBER: _ClassVar[int]
     version: int
     actors: _containers.RepeatedCompositeFieldContainer[ActorWeights]
     done: bool
     buffer_full: bool
     plan: _containers.RepeatedCompositeFieldContainer[Seats]
-    def __init__(self, version: _Optional[int] = ..., actors: _Optional[_Iterable[_Union[ActorWeights, _Mapping]]] = ..., done: _Optional[bool] = ..., buffer_full: _Optional[bool] = ..., plan: _Optional[_Iterable[_Union[Seats, _Mapping]]] = ...) -> None: ...
+    credit: Credit
+    def __init__(self, version: _Optional[int] = ..., actors: _Optional[_Iterable[_Union[ActorWeights, _Mapping]]] = ..., done: _Optional[bool] = ..., buffer_full: _Optional[bool] = ..., plan: _Optional[_Iterable[_Union[Seats, _Mapping]]] = ..., credit: _Optional[_Union[Credit, _Mapping]] = ...) -> None: ...
+
+class Credit(_message.Message):
+    __slots__ = ("until",)
+    UNTIL_FIELD_NUMBER: _ClassVar[int]
+    until: int
+    def __init__(self, until: _Optional[int] = ...) -> None: ...
 
 class Seats(_message.Message):
     __slots__ = ("seats",)
@@ -113,19 +121,21 @@ class Seats(_message.Message):
     def __init__(self, seats: _Optional[_Mapping[str, str]] = ...) -> None: ...
 
 class WeightsRequest(_message.Message):
-    __slots__ = ("worker_id", "have_version")
+    __slots__ = ("worker_id", "have_version", "credits")
     WORKER_ID_FIELD_NUMBER: _ClassVar[int]
     HAVE_VERSION_FIELD_NUMBER: _ClassVar[int]
+    CREDITS_FIELD_NUMBER: _ClassVar[int]
     worker_id: str
     have_version: int
-    def __init__(self, worker_id: _Optional[str] = ..., have_version: _Optional[int] = ...) -> None: ...
+    credits: bool
+    def __init__(self, worker_id: _Optional[str] = ..., have_version: _Optional[int] = ..., credits: _Optional[bool] = ...) -> None: ...
 
 class StatusRequest(_message.Message):
     __slots__ = ()
     def __init__(self) -> None: ...
 
 class WorkerStatus(_message.Message):
-    __slots__ = ("worker_id", "episodes", "next_episode_index", "restarts", "last_seen_seconds_ago", "failed", "removed")
+    __slots__ = ("worker_id", "episodes", "next_episode_index", "restarts", "last_seen_seconds_ago", "failed", "removed", "credit", "credit_waits", "credit_wait_seconds")
     WORKER_ID_FIELD_NUMBER: _ClassVar[int]
     EPISODES_FIELD_NUMBER: _ClassVar[int]
     NEXT_EPISODE_INDEX_FIELD_NUMBER: _ClassVar[int]
@@ -133,6 +143,9 @@ class WorkerStatus(_message.Message):
     LAST_SEEN_SECONDS_AGO_FIELD_NUMBER: _ClassVar[int]
     FAILED_FIELD_NUMBER: _ClassVar[int]
     REMOVED_FIELD_NUMBER: _ClassVar[int]
+    CREDIT_FIELD_NUMBER: _ClassVar[int]
+    CREDIT_WAITS_FIELD_NUMBER: _ClassVar[int]
+    CREDIT_WAIT_SECONDS_FIELD_NUMBER: _ClassVar[int]
     worker_id: str
     episodes: int
     next_episode_index: int
@@ -140,7 +153,10 @@ class WorkerStatus(_message.Message):
     last_seen_seconds_ago: float
     failed: str
     removed: bool
-    def __init__(self, worker_id: _Optional[str] = ..., episodes: _Optional[int] = ..., next_episode_index: _Optional[int] = ..., restarts: _Optional[int] = ..., last_seen_seconds_ago: _Optional[float] = ..., failed: _Optional[str] = ..., removed: _Optional[bool] = ...) -> None: ...
+    credit: int
+    credit_waits: int
+    credit_wait_seconds: float
+    def __init__(self, worker_id: _Optional[str] = ..., episodes: _Optional[int] = ..., next_episode_index: _Optional[int] = ..., restarts: _Optional[int] = ..., last_seen_seconds_ago: _Optional[float] = ..., failed: _Optional[str] = ..., removed: _Optional[bool] = ..., credit: _Optional[int] = ..., credit_waits: _Optional[int] = ..., credit_wait_seconds: _Optional[float] = ...) -> None: ...
 
 class RemovedWorker(_message.Message):
     __slots__ = ("worker_id", "last_episode", "episodes", "pushed", "abandoned")
@@ -167,7 +183,7 @@ class Placement(_message.Message):
     def __init__(self, node_id: _Optional[str] = ..., hostname: _Optional[str] = ..., pid: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes", "episodes_abandoned", "removed", "placement", "episodes_duplicate", "episodes_overflow", "ratings")
+    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes", "episodes_abandoned", "removed", "placement", "episodes_duplicate", "episodes_overflow", "ratings", "credits")
     class RejectedByReasonEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -228,6 +244,7 @@ class Status(_message.Message):
     EPISODES_DUPLICATE_FIELD_NUMBER: _ClassVar[int]
     EPISODES_OVERFLOW_FIELD_NUMBER: _ClassVar[int]
     RATINGS_FIELD_NUMBER: _ClassVar[int]
+    CREDITS_FIELD_NUMBER: _ClassVar[int]
     version: int
     env_steps: int
     trained_env_steps: int
@@ -253,7 +270,30 @@ class Status(_message.Message):
     episodes_duplicate: int
     episodes_overflow: int
     ratings: _containers.ScalarMap[str, float]
-    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ..., episodes_abandoned: _Optional[int] = ..., removed: _Optional[_Iterable[_Union[RemovedWorker, _Mapping]]] = ..., placement: _Optional[_Mapping[str, Placement]] = ..., episodes_duplicate: _Optional[int] = ..., episodes_overflow: _Optional[int] = ..., ratings: _Optional[_Mapping[str, float]] = ...) -> None: ...
+    credits: Credits
+    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ..., episodes_abandoned: _Optional[int] = ..., removed: _Optional[_Iterable[_Union[RemovedWorker, _Mapping]]] = ..., placement: _Optional[_Mapping[str, Placement]] = ..., episodes_duplicate: _Optional[int] = ..., episodes_overflow: _Optional[int] = ..., ratings: _Optional[_Mapping[str, float]] = ..., credits: _Optional[_Union[Credits, _Mapping]] = ...) -> None: ...
+
+class Credits(_message.Message):
+    __slots__ = ("streams", "outstanding", "waiting", "reserve_steps", "granted", "waits", "wait_seconds", "episodes_promised", "episodes_unpromised")
+    STREAMS_FIELD_NUMBER: _ClassVar[int]
+    OUTSTANDING_FIELD_NUMBER: _ClassVar[int]
+    WAITING_FIELD_NUMBER: _ClassVar[int]
+    RESERVE_STEPS_FIELD_NUMBER: _ClassVar[int]
+    GRANTED_FIELD_NUMBER: _ClassVar[int]
+    WAITS_FIELD_NUMBER: _ClassVar[int]
+    WAIT_SECONDS_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_PROMISED_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_UNPROMISED_FIELD_NUMBER: _ClassVar[int]
+    streams: int
+    outstanding: int
+    waiting: int
+    reserve_steps: int
+    granted: int
+    waits: int
+    wait_seconds: float
+    episodes_promised: int
+    episodes_unpromised: int
+    def __init__(self, streams: _Optional[int] = ..., outstanding: _Optional[int] = ..., waiting: _Optional[int] = ..., reserve_steps: _Optional[int] = ..., granted: _Optional[int] = ..., waits: _Optional[int] = ..., wait_seconds: _Optional[float] = ..., episodes_promised: _Optional[int] = ..., episodes_unpromised: _Optional[int] = ...) -> None: ...
 
 class ScaleRequest(_message.Message):
     __slots__ = ("scenes",)

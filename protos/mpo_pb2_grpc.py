@@ -66,8 +66,9 @@ class LearnerServicer:
 
     def PushEpisodes(self, request_iterator, context):
         """Scene workers push finished episodes; the call ends with INVALID_ARGUMENT
-        on the first malformed episode (that one changes nothing). Episodes that
-        find the buffer full are counted as overflow, and the weights stream says so.
+        on the first malformed episode (that one changes nothing). Promised episodes
+        (Weights.credit) are buffered; others that find the buffer full are counted as
+        overflow, and a weights stream without credits says so (buffer_full).
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

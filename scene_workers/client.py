@@ -7,6 +7,13 @@ published version), and the push stream (sends finished episodes). Episodes
 wait in a small queue; when the learner is slow the queue fills and the scene
 waits (backpressure, no unbounded memory).
 
+Flow control: the weights stream asks for credits (``credits=True``), and the scene
+starts an episode only when the learner has promised room for it (``Weights.credit``:
+episode indexes below ``until``), so no episode it plays is refused as overflow; it
+waits for credit otherwise (``credit_waits``, ``credit_wait_seconds``). A learner that
+sends no credit (an older one) gets the old protocol: pause on its ``buffer_full``
+notice until the next version.
+
 Delivery: a push call carries at most ``ack_every`` episodes (or ``ack_seconds``
 of them) and then ends; its reply says the learner has taken every one of them.
 Until then they stay unacknowledged. If the connection drops, both streams
@@ -74,6 +81,7 @@ class SceneClient:
         ack_seconds: float = 2.0,
         connect_timeout: float = 120.0,
         seating: Seating | None = None,
+        credits: bool = True,
         **runner_kwargs: Any,
     ):
         self.worker_id = worker_id or f"scene-{scene_id}"
@@ -101,6 +109,8 @@ class SceneClient:
         self._outbox_changed = threading.Condition(self._lock)
         self._latest_version = -1
         self._paused_at: int | None = None  # the buffer was full at this version: wait for more
+        self.credits = credits  # ask the learner for credits
+        self._credit_until: int | None = None  # may start episodes below it; None: no credits
         self._have_weights = threading.Event()
         self.connect_timeout = connect_timeout
         # episodes: played to the end; pushed: handed to a push call (once each); resent:
@@ -117,6 +127,8 @@ class SceneClient:
             "refused": 0,
             "weights_versions": 0,
             "pauses": 0,
+            "credit_waits": 0,  # episodes that waited for the learner's promise of room
+            "credit_wait_seconds": 0.0,
         }
 
     # -- threads --------------------------------------------------------------
@@ -124,9 +136,15 @@ class SceneClient:
         backoff, have = Backoff(), -1
         while not self.stop_event.is_set():
             try:
-                stream = self.client.weights(self.worker_id, have)
+                stream = self.client.weights(self.worker_id, have, self.credits)
                 for msg in stream:
                     backoff.reset()
+                    if msg.HasField("credit"):
+                        with self._lock:
+                            self._credit_until = msg.credit.until
+                            self._version_seen.notify_all()
+                        if not msg.actors:
+                            continue  # a credit notice
                     if msg.buffer_full:
                         # the learner has a full round: an episode played before its next
                         # version would be stale, so the scene pauses until that version
@@ -267,15 +285,29 @@ class SceneClient:
     def _stopping(self) -> bool:
         return self.stop_event.is_set() or self.finish.is_set()
 
-    def _wait_if_paused(self) -> None:
+    def _stopping_or_done(self) -> bool:
+        return self._stopping() or self.done.is_set()
+
+    def _wait_for_room(self) -> None:
+        """Before an episode: with credits, wait until the learner promised room for it
+        (counted); without, wait while a ``buffer_full`` notice pauses the scene."""
         with self._lock:
-            while (
-                self._paused_at is not None
-                and self._latest_version <= self._paused_at
-                and not (self.stop_event.is_set() or self.done.is_set() or self.finish.is_set())
-            ):
+            if self._credit_until is None:
+                while (
+                    self._paused_at is not None
+                    and self._latest_version <= self._paused_at
+                    and not self._stopping_or_done()
+                ):
+                    self._version_seen.wait(0.1)
+                self._paused_at = None
+                return
+            if self._credit_until > self.runner.episode_index:
+                return
+            since = time.monotonic()
+            while self._credit_until <= self.runner.episode_index and not self._stopping_or_done():
                 self._version_seen.wait(0.1)
-            self._paused_at = None
+            self.stats["credit_waits"] += 1
+            self.stats["credit_wait_seconds"] += time.monotonic() - since
 
     def _apply_weights(self) -> None:
         with self._lock:
@@ -320,7 +352,9 @@ class SceneClient:
                 break
         try:
             while not (self.done.is_set() or self.stop_event.is_set() or self.finish.is_set()):
-                self._wait_if_paused()
+                self._wait_for_room()
+                if self._stopping_or_done():
+                    break
                 self._apply_weights()
                 index = self.runner.episode_index
                 ep = self.runner.run_episode(**self._episode_kwargs())

@@ -69,6 +69,7 @@ def make_scene_client(
         worker_id=worker_id,
         connect_timeout=connect_timeout,
         seating=league_seating(cfg, env, problem.mapping),
+        credits=cfg.runtime.credits,
         **opponent_pool(cfg),
     )
 

@@ -85,9 +85,11 @@ class LearnerClient:
     def push_future(self, episodes):
         return self.stub.PushEpisodes.future(iter(episodes), metadata=self.metadata)
 
-    def weights(self, worker_id: str, have_version: int = -1):
-        """The weights stream: an iterator of ``pb.Weights`` (cancel() to stop)."""
-        req = pb.WeightsRequest(worker_id=worker_id, have_version=have_version)
+    def weights(self, worker_id: str, have_version: int = -1, credits: bool = False):
+        """The weights stream: an iterator of ``pb.Weights`` (cancel() to stop). With
+        ``credits``, the learner promises this worker room (``Weights.credit``) and sends
+        no ``buffer_full`` notices."""
+        req = pb.WeightsRequest(worker_id=worker_id, have_version=have_version, credits=credits)
         return self.stub.StreamWeights(req, metadata=self.metadata)
 
     def status(self, timeout: float = 10.0) -> pb.Status:

@@ -175,6 +175,10 @@ class RuntimeConfig:
     # the buffer holds this many rounds at most; pushes wait beyond it (backpressure): a
     # little over one round lets the workers fill the next round while an update runs
     buffer_rounds: float = 1.25
+    # scene workers start an episode only when the learner has promised it room in the
+    # buffer (learner/service/credits.py); false: the older protocol, where they pause on a
+    # buffer_full notice and episodes that find the buffer full are refused (overflow)
+    credits: bool = True
     learner_gpus: float = 0.0  # GPUs of the learner actor (its torch device becomes cuda)
     scene_cpus: float = 1.0  # CPUs reserved per scene worker actor
     worker_max_restarts: int = 10  # Ray restarts of a crashed scene worker before giving up

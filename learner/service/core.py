@@ -4,7 +4,9 @@ counts, the training loop, the weights it publishes, its checkpoints.
 Every episode a worker sends ends in exactly one of: trained, stale (acted by
 weights older than ``max_policy_lag`` versions when its round was trained),
 rejected (at the door), duplicate (re-sent after a network drop), overflow
-(the buffer was full), or still buffered when the run ends.
+(the buffer was full), or still buffered when the run ends. Weights streams that ask
+for credits (``learner.service.credits``) are promised room before their workers play:
+their episodes are never refused as overflow; the refusal stays for the others.
 ``status()["episodes_received"]`` is their sum. Episodes that never arrive are
 counted apart: lost (the worker process died mid-episode; on a resume, also those the
 learner held at its checkpoint) and abandoned (a worker scaled away was stopped before its
@@ -29,6 +31,7 @@ from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
 from learner.contract.wire import encode_weights
 from learner.service import records
+from learner.service.credits import CreditLedger
 from learner.service.league_play import make_league
 from learner.service.records import MetricsSink, NoMetrics, WorkerRecord, removal_record
 from learner.service.rundir import RunDir
@@ -60,6 +63,8 @@ class LearnerCore:
         self._max_buffer_steps = int(cfg.runtime.buffer_rounds * cfg.steps_per_round)
         # the most env steps the buffer ever held: below the limit plus one episode
         self.buffer_peak_steps = 0
+        # promised room: a slot holds the longest recent episode, a round before the first
+        self.credits = CreditLedger(first_reserve=cfg.steps_per_round)
         self.counts: Counter = Counter()
         self.rejected_by_reason: Counter = Counter()
         self.env_steps = 0  # accepted
@@ -89,9 +94,11 @@ class LearnerCore:
         """Take one decoded episode: ``"accepted"``, ``"stale"``, ``"duplicate"`` or
         ``"overflow"``. Raises ``Rejected`` (counted).
 
-        A full buffer refuses at once (``"overflow"``) rather than making the pusher wait:
-        an episode that waited would be trained two versions after the one that acted it,
-        i.e. stale. ``buffer_full`` tells the weights streams, whose workers then pause
+        An episode its stream's credit promised is buffered. Any other meets a full buffer
+        (``buffer_full``: the buffered steps and the promises fill the room) with a refusal
+        at once (``"overflow"``) rather than making the pusher wait: an episode that waited
+        would be trained two versions after the one that acted it, i.e. stale.
+        ``buffer_full`` tells the weights streams without credits, whose workers then pause
         until the next version is out."""
         try:  # outside the lock: the checks read only the episode and the spaces
             validate_episode(
@@ -123,21 +130,32 @@ class LearnerCore:
             steps = ep.num_steps
             worker.episodes += 1
             worker.steps += steps
-            if self._too_stale(ep):
-                self.counts["stale"] += 1
-                return "stale"
-            if self._buffer_steps >= self._max_buffer_steps:
-                self.counts["overflow"] += 1
-                self._changed.notify_all()  # weights streams tell their workers to pause
-                return "overflow"
-            self._buffer.append(ep)
-            self._buffer_steps += steps
-            self.buffer_peak_steps = max(self.buffer_peak_steps, self._buffer_steps)
-            self.env_steps += steps
-            self._rate.append((time.monotonic(), self.env_steps))
-            self._changed.notify_all()
-        self.metrics.episode(ep.worker_id, steps)
+            promised = self.credits.arrive(ep.worker_id, episode_index, steps)
+            result = self._book(ep, promised)
+            self._grant()
+            self._changed.notify_all()  # the trainer, and the weights streams: credit, pause
+        if result == "accepted":
+            self.metrics.episode(ep.worker_id, steps)
+        return result
+
+    def _book(self, ep: Episode, promised: bool) -> str:
+        if self._too_stale(ep):
+            self.counts["stale"] += 1
+            return "stale"
+        if not promised and self.buffer_full:
+            self.counts["overflow"] += 1
+            return "overflow"
+        self._buffer.append(ep)
+        self._buffer_steps += ep.num_steps
+        self.buffer_peak_steps = max(self.buffer_peak_steps, self._buffer_steps)
+        self.env_steps += ep.num_steps
+        self._rate.append((time.monotonic(), self.env_steps))
         return "accepted"
+
+    def _grant(self) -> None:
+        """Promise the room the buffer has left to the credit streams (under the lock)."""
+        need = self.cfg.steps_per_round
+        self.credits.grant(self._buffer_steps, self._max_buffer_steps, need, time.monotonic())
 
     def count_reject(self, reason: str) -> None:
         """Count a message refused before it could be decoded (or authenticated)."""
@@ -228,6 +246,7 @@ class LearnerCore:
                     break
             episodes, self._buffer, self._buffer_steps = list(self._buffer), deque(), 0
             self.lags.extend(self._lag(ep) for ep in episodes)
+            self._grant()  # the room again, to the credit streams
             self._changed.notify_all()
             return episodes
 
@@ -307,7 +326,9 @@ class LearnerCore:
 
     @property
     def buffer_full(self) -> bool:
-        return self._buffer_steps >= self._max_buffer_steps
+        """No room for an episode without a promise: the buffered steps and the steps
+        promised to the credit streams fill the buffer's bound."""
+        return self._buffer_steps + self.credits.reserved_steps() >= self._max_buffer_steps
 
     def wait_weights(
         self, have_version: int, timeout: float, full_told: bool = True
@@ -324,6 +345,42 @@ class LearnerCore:
                 timeout,
             )
             return (*self._weights, self.buffer_full)
+
+    # -- credits --------------------------------------------------------------
+    def join_credits(self, worker_id: str) -> int:
+        """A weights stream of ``worker_id`` follows credits: its ticket for ``leave_credits``.
+        It is granted what the room allows at once."""
+        with self._lock:
+            worker = self.workers.get(worker_id)
+            ticket = self.credits.join(worker_id, worker.next_index if worker else 0)
+            self._grant()
+            self._changed.notify_all()
+            return ticket
+
+    def leave_credits(self, worker_id: str, ticket: int) -> None:
+        """The stream ended: its slots go to the others (a no-op if a newer stream of that
+        worker holds them, or it left already)."""
+        with self._lock:
+            if self.credits.leave(worker_id, ticket, time.monotonic()):
+                self._grant()
+                self._changed.notify_all()
+
+    def wait_credit(
+        self, worker_id: str, have_version: int, told: int, timeout: float
+    ) -> tuple[int, bytes, bool, int]:
+        """``(version, bytes, done, until)`` once the published weights are newer than
+        ``have_version``, the run is done, or the worker's credit passed ``told``."""
+
+        def until() -> int:
+            u = self.credits.until(worker_id)
+            return told if u is None else u
+
+        with self._lock:
+            self._changed.wait_for(
+                lambda: self._weights[0] > have_version or self._weights[2] or until() > told,
+                timeout,
+            )
+            return (*self._weights, until())
 
     # -- checkpoints ----------------------------------------------------------
     def state(self) -> dict[str, Any]:
@@ -407,7 +464,11 @@ class LearnerCore:
                 "rejected_by_reason": dict(self.rejected_by_reason),
                 "steps_per_second": self._sps(),
                 "mean_policy_lag": sum(self.lags) / max(len(self.lags), 1),
-                "workers": {w: s.as_dict(now) for w, s in self.workers.items()},
+                "workers": {
+                    w: {**s.as_dict(now), **self.credits.worker_view(w, now)}
+                    for w, s in self.workers.items()
+                },
+                "credits": self.credits.stats(now),
                 "failed_workers": {w: dict(f) for w, f in self.failed_workers.items()},
                 "policy_return": {
                     k.split("/")[0]: v

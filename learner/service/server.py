@@ -4,7 +4,10 @@ Every call must carry ``authorization: Bearer <token>``: the scene token for the
 calls and the status, the operator token for the control calls (``learner.service.access``);
 the standard health service (``learner.service.health``) needs none. The server binds to
 127.0.0.1 unless told otherwise and serves TLS when given a certificate. The weights
-stream sends the bytes the core serialised once per version.
+stream sends the bytes the core serialised once per version; on a stream that follows
+credits, each version is those bytes and then the stream's own ``Weights { credit }``:
+protobuf parses concatenated messages as one, merged (the later fields win), so the
+shared bytes need no copy per stream.
 
 A refused push ends its call with one status, and its reason is counted
 (``rejected_by_reason``) and starts the status details (``"reason: ..."``):
@@ -72,7 +75,12 @@ class LearnerServicer:
 
     def StreamWeights(self, request, context):
         """Yields serialised ``Weights`` (bytes): the current version, then each new one, and
-        a ``buffer_full`` notice (no actors) once per version when the buffer fills."""
+        a ``buffer_full`` notice (no actors) once per version when the buffer fills; with
+        ``credits``, instead of those notices, the stream's credit with each version and a
+        credit notice (no actors) whenever it grows."""
+        if request.credits and request.worker_id:
+            yield from self._credit_stream(request, context)
+            return
         have, full_told = request.have_version, True
         while context.is_active():
             version, data, done, full = self.core.wait_weights(have, 1.0, full_told)
@@ -84,6 +92,25 @@ class LearnerServicer:
             elif full and not full_told:
                 yield pb.Weights(version=version, buffer_full=True).SerializeToString()
                 full_told = True
+
+    def _credit_stream(self, request, context):
+        worker_id, have, told = request.worker_id, request.have_version, -1
+        ticket = self.core.join_credits(worker_id)
+        context.add_callback(lambda: self.core.leave_credits(worker_id, ticket))
+        try:
+            while context.is_active():
+                version, data, done, until = self.core.wait_credit(worker_id, have, told, 1.0)
+                credit = pb.Credit(until=until)
+                if version > have or done:
+                    yield data + pb.Weights(credit=credit).SerializeToString()
+                    have, told = version, until
+                    if done:
+                        return
+                elif until > told:
+                    yield pb.Weights(version=version, credit=credit).SerializeToString()
+                    told = until
+        finally:
+            self.core.leave_credits(worker_id, ticket)
 
     def GetStatus(self, request, context):
         return status_message(self.core.status())
@@ -136,6 +163,9 @@ def status_message(s: dict) -> pb.Status:
             last_seen_seconds_ago=w["last_seen_seconds_ago"],
             removed=w["removed"],
             failed=f.get("error", ""),
+            credit=w.get("credit", 0),
+            credit_waits=w.get("credit_waits", 0),
+            credit_wait_seconds=w.get("credit_wait_seconds", 0.0),
         )
     for worker_id, f in failed.items():  # failed before it ever pushed an episode
         if worker_id not in s["workers"]:
@@ -145,6 +175,7 @@ def status_message(s: dict) -> pb.Status:
     for name, where in s["placement"].items():
         msg.placement[name].CopyFrom(pb.Placement(**where))
     msg.ratings.update(s.get("ratings", {}))
+    msg.credits.CopyFrom(pb.Credits(**s["credits"]))
     return msg
 
 
