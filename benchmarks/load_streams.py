@@ -10,9 +10,19 @@ What runs where:
   buffer bounded by ``runtime.buffer_rounds`` (default 1.25 rounds of ``--round`` steps);
 - ``--procs`` pusher processes sharing the streams. Each stream is a scene worker's pair of
   calls (``scene_workers/client.py``) on its own connection: a weights stream, whose version
-  stamps the episodes and whose ``buffer_full`` notice pauses the stream until the next
-  version (backpressure), and a push stream sending recorded episodes with the stream's
-  worker id and episode index, no env stepping in between.
+  stamps the episodes, and a push stream sending recorded episodes with the stream's
+  worker id and episode index, no env stepping in between. Flow control as a scene worker
+  has it: with ``--credits on`` the weights stream asks for credits and the stream sends
+  an episode only once the learner has promised room for it (``Weights.credit``,
+  ``learner/service/credits.py``), waiting otherwise; with ``--credits off`` (the protocol
+  before credits) its ``buffer_full`` notice pauses the stream until the next version, and
+  episodes that find the buffer full are refused as overflow. ``both`` (the default) runs
+  off, then on, and prints what each threw away.
+
+Waste: the env steps of the valid episodes the learner threw away, stale (acted by weights
+more than ``max_policy_lag`` versions old) or overflow (refused, the buffer full), over all
+valid env steps sent. The streams play no env here, so a thrown-away episode costs nothing
+but its bytes; in a run each is an episode a scene played for nothing.
 
 An invalid message ends its call (the learner aborts it), so a stream sends the valid
 episodes of a call and then, with probability ``--invalid`` per message, one invalid
@@ -24,7 +34,7 @@ own, ``unauthenticated``, UNAUTHENTICATED). Every 0.5 s this process samples its
 memory (VmRSS) and the buffer.
 
     python benchmarks/load_streams.py                     # 32 streams, 30 s, 10 % invalid
-    python benchmarks/load_streams.py --streams 8 --seconds 5 --out /tmp/load.json
+    python benchmarks/load_streams.py --credits on --streams 8 --seconds 5 --out load.json
 
 Run it from the repo root (the project installed, ``pip install -e .``): the toy walk
 scene ``tests.support.toy_env:WalkEnv`` is imported from the working directory.
@@ -128,6 +138,7 @@ class Stream:
         invalid: dict[str, bytes],
         fraction: float,
         seed: int,
+        credits: bool = True,
     ):
         self.worker_id = f"load-{index}"
         self.index = index
@@ -144,6 +155,7 @@ class Stream:
         )
         self.metadata, self.wrong_metadata = metadata, wrong_metadata
         self.episodes = [pb.Episode.FromString(t) for t in templates]
+        self.steps = [m.trajectories[0].rewards.shape[0] for m in self.episodes]
         incarnation = f"{os.getpid()}-{index}"
         for m in self.episodes:
             m.worker_id, m.incarnation = self.worker_id, incarnation
@@ -151,9 +163,12 @@ class Stream:
         self.rng = random.Random(seed)
         self.cond = threading.Condition()
         self.version, self.paused_at = -1, None
+        self.credits = credits
+        self.credit_until: int | None = None  # with credits: may send indexes below it
         self.next_index = 0
         self.stats: dict[str, Any] = {
             "valid_sent": 0,
+            "valid_steps_sent": 0,
             "invalid_sent": Counter(),
             "refused": Counter(),
             # from the replies of the calls that ended well (a refused call has no reply)
@@ -162,6 +177,8 @@ class Stream:
             "reply_stale": 0,
             "pauses": 0,
             "paused_seconds": 0.0,
+            "credit_waits": 0,
+            "credit_wait_seconds": 0.0,
             "calls": 0,
             "errors": Counter(),
         }
@@ -170,6 +187,8 @@ class Stream:
         try:
             for msg in call:
                 with self.cond:
+                    if msg.HasField("credit"):
+                        self.credit_until = msg.credit.until
                     if msg.buffer_full:
                         self.paused_at = msg.version
                         self.stats["pauses"] += 1
@@ -181,7 +200,10 @@ class Stream:
                 self.stats["errors"][f"weights {err.code().name}"] += 1
 
     def _wait_to_send(self, deadline: float) -> bool:
-        """Wait for weights, and while paused for a newer version; False at the deadline."""
+        """Wait for weights, and while paused for a newer version (with credits: until the
+        next episode is promised); False at the deadline."""
+        if self.credits:
+            return self._wait_for_credit(deadline)
         with self.cond:
             since = time.monotonic()
             while self.version < 0 or (
@@ -195,7 +217,21 @@ class Stream:
                 self.paused_at = None
             return self.version >= 0 and time.monotonic() < deadline
 
+    def _wait_for_credit(self, deadline: float) -> bool:
+        with self.cond:
+            since, waited = time.monotonic(), False
+            while self.version < 0 or (self.credit_until or 0) <= self.next_index:
+                if time.monotonic() >= deadline:
+                    break
+                waited = True
+                self.cond.wait(min(deadline - time.monotonic(), 0.1))
+            if waited:
+                self.stats["credit_waits"] += 1
+                self.stats["credit_wait_seconds"] += time.monotonic() - since
+            return time.monotonic() < deadline
+
     def _valid(self) -> bytes:
+        self.stats["valid_steps_sent"] += self.steps[self.next_index % len(self.episodes)]
         m = self.episodes[self.next_index % len(self.episodes)]
         m.episode_index = self.next_index
         for traj in m.trajectories:
@@ -235,9 +271,8 @@ class Stream:
 
     def run(self, seconds: float) -> dict[str, Any]:
         deadline = time.monotonic() + seconds
-        call = self.weights(
-            pb.WeightsRequest(worker_id=self.worker_id, have_version=-1), metadata=self.metadata
-        )
+        request = pb.WeightsRequest(worker_id=self.worker_id, have_version=-1, credits=self.credits)
+        call = self.weights(request, metadata=self.metadata)
         listener = threading.Thread(target=self._weights_loop, args=(call,), daemon=True)
         listener.start()
         turn = self.index  # the invalid kinds in turn, each stream from its own
@@ -271,6 +306,7 @@ def pusher(streams: list[int], setup: dict[str, Any], ready, go, results) -> Non
             setup["invalid"],
             setup["fraction"],
             setup["seed"] * 1000 + i,
+            setup["credits"],
         )
         for i in streams
     ]
@@ -345,6 +381,7 @@ def run(
     every: float = 0.5,
     seed: int = 0,
     run_dir: Path | None = None,
+    credits: bool = True,
 ) -> dict[str, Any]:
     """The whole measurement; returns the numbers ``table`` prints and ``main`` writes."""
     from learner.contract.client import AUTH_HEADER
@@ -365,6 +402,7 @@ def run(
             "fraction": invalid,
             "seconds": seconds,
             "seed": seed,
+            "credits": credits,
         }
         ctx = mp.get_context("spawn")  # no fork of a process with gRPC threads
         ready, go, results = ctx.Semaphore(0), ctx.Event(), ctx.Queue()
@@ -420,6 +458,7 @@ def run(
         "buffer_rounds": core.cfg.runtime.buffer_rounds,
         "max_episode_bytes": MAX_EPISODE_BYTES,
         "learner": "trains (PPO, hidden 16), not ingest_only",
+        "credits": credits,
         "seed": seed,
         "cpus": os.cpu_count(),
         "load_average_at_end": os.getloadavg(),
@@ -457,12 +496,22 @@ def _result(status, streams, samples, elapsed, settings) -> dict[str, Any]:
         "rejected_by_reason",
         "buffer_peak_steps",
         "buffer_limit_steps",
+        "env_steps_stale",
+        "env_steps_overflow",
+        "credits",
     )
+    wasted = status["env_steps_stale"] + status["env_steps_overflow"]
     return {
         "settings": settings,
         "seconds": elapsed,
         "learner": {k: status[k] for k in keys},
         "streams": streams,
+        "waste": {
+            "valid_env_steps_sent": streams["valid_steps_sent"],
+            "stale_env_steps": status["env_steps_stale"],
+            "overflow_env_steps": status["env_steps_overflow"],
+            "wasted_fraction": wasted / max(streams["valid_steps_sent"], 1),
+        },
         "rates": {
             "accepted_per_s": accepted / elapsed,
             "env_steps_per_s": status["env_steps"] / elapsed,
@@ -488,7 +537,7 @@ def table(r: dict[str, Any]) -> str:
     lines = [
         f"{st['streams']} streams in {st['procs']} processes, {r['seconds']:.1f} s, "
         f"{100 * st['invalid']:.0f} % invalid, learner training (rounds of "
-        f"{st['round_steps']} steps)",
+        f"{st['round_steps']} steps), credits {'on' if st['credits'] else 'off'}",
         f"load average {st['load_average_at_end'][0]:.1f} on {st['cpus']} CPUs at the end",
         "",
         f"{'what':<40}{'value':>14}",
@@ -501,11 +550,20 @@ def table(r: dict[str, Any]) -> str:
     for reason in sorted(L["rejected_by_reason"]):
         n = L["rejected_by_reason"][reason]
         lines.append(f"{'  ' + reason:<40}{R['rejected_per_s'][reason]:>14,.1f}  ({n:,})")
+    W, C = r["waste"], L["credits"]
     lines += [
         f"{'backpressure: buffer_full pauses':<40}{S['pauses']:>14,}",
         f"{'  seconds paused, all streams':<40}{S['paused_seconds']:>14,.1f}",
+        f"{'credits: waits / seconds, all streams':<40}"
+        f"{S['credit_waits']:>8,} / {S['credit_wait_seconds']:,.1f}",
+        f"{'  episodes promised / unpromised':<40}"
+        f"{C['episodes_promised']:>8,} / {C['episodes_unpromised']:,}",
         f"{'overflow (refused, buffer full)':<40}{L['episodes_overflow']:>14,}",
         f"{'stale / duplicate':<40}{L['episodes_stale']:>8,} / {L['episodes_duplicate']:,}",
+        f"{'env steps thrown away: stale + overflow':<40}"
+        f"{W['stale_env_steps']:>8,} + {W['overflow_env_steps']:,}",
+        f"{'  of valid env steps sent':<40}{100 * W['wasted_fraction']:>13.1f}%"
+        f"  (of {W['valid_env_steps_sent']:,})",
         f"{'buffer peak / bound (env steps)':<40}"
         f"{L['buffer_peak_steps']:>8,} / {L['buffer_limit_steps']:,}"
         f" (+{MAX_EPISODE_STEPS - 1} for the last episode)",
@@ -518,6 +576,23 @@ def table(r: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def compare(off: dict[str, Any], on: dict[str, Any]) -> str:
+    """Before (credits off) and after (on), side by side."""
+    rows = [
+        ("valid env steps sent", lambda r: f"{r['waste']['valid_env_steps_sent']:,}"),
+        ("env steps accepted", lambda r: f"{r['learner']['env_steps']:,}"),
+        ("episodes trained", lambda r: f"{r['learner']['episodes_trained']:,}"),
+        ("updates", lambda r: f"{r['learner']['version']:,}"),
+        ("overflow episodes", lambda r: f"{r['learner']['episodes_overflow']:,}"),
+        ("stale episodes", lambda r: f"{r['learner']['episodes_stale']:,}"),
+        ("env steps thrown away", lambda r: f"{100 * r['waste']['wasted_fraction']:.1f} %"),
+        ("buffer peak (env steps)", lambda r: f"{r['learner']['buffer_peak_steps']:,}"),
+    ]
+    lines = [f"{'':<28}{'credits off':>14}{'credits on':>14}"]
+    lines += [f"{name:<28}{f(off):>14}{f(on):>14}" for name, f in rows]
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--streams", type=int, default=32)
@@ -526,12 +601,30 @@ def main() -> None:
     parser.add_argument("--procs", type=int, default=2, help="pusher processes")
     parser.add_argument("--round", type=int, default=1024, help="env steps per round")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--credits", choices=("on", "off", "both"), default="both", help="flow control"
+    )
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args()
-    r = run(args.streams, args.seconds, args.invalid, args.procs, args.round, seed=args.seed)
-    print(table(r))
+    modes = {"on": (True,), "off": (False,), "both": (False, True)}[args.credits]
+    results = {}
+    for credits in modes:
+        r = run(
+            args.streams,
+            args.seconds,
+            args.invalid,
+            args.procs,
+            args.round,
+            seed=args.seed,
+            credits=credits,
+        )
+        print(table(r), end="\n\n")
+        results[f"credits_{'on' if credits else 'off'}"] = r
+    if len(results) == 2:
+        print(compare(results["credits_off"], results["credits_on"]))
+    out = results if len(results) == 2 else next(iter(results.values()))
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(r, indent=1))
+    args.out.write_text(json.dumps(out, indent=1))
     print(f"wrote {args.out}")
 
 

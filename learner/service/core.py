@@ -141,9 +141,11 @@ class LearnerCore:
     def _book(self, ep: Episode, promised: bool) -> str:
         if self._too_stale(ep):
             self.counts["stale"] += 1
+            self.counts["stale_steps"] += ep.num_steps
             return "stale"
         if not promised and self.buffer_full:
             self.counts["overflow"] += 1
+            self.counts["overflow_steps"] += ep.num_steps
             return "overflow"
         self._buffer.append(ep)
         self._buffer_steps += ep.num_steps
@@ -224,6 +226,7 @@ class LearnerCore:
         for ep in self._buffer:
             if self._too_stale(ep):
                 self.counts["stale"] += 1
+                self.counts["stale_steps"] += ep.num_steps
                 self._buffer_steps -= ep.num_steps
             else:
                 keep.append(ep)
@@ -455,6 +458,9 @@ class LearnerCore:
                 "episodes_rejected": self.counts["rejected"],
                 "episodes_duplicate": self.counts["duplicate"],
                 "episodes_overflow": self.counts["overflow"],
+                # the env steps of the episodes thrown away, played in vain
+                "env_steps_stale": self.counts["stale_steps"],
+                "env_steps_overflow": self.counts["overflow_steps"],
                 "episodes_buffered": len(self._buffer),
                 "buffer_steps": self._buffer_steps,
                 "buffer_peak_steps": self.buffer_peak_steps,

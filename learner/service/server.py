@@ -148,6 +148,8 @@ def status_message(s: dict) -> pb.Status:
         episodes_abandoned=s["episodes_abandoned"],
         episodes_duplicate=s["episodes_duplicate"],
         episodes_overflow=s["episodes_overflow"],
+        env_steps_stale=s["env_steps_stale"],
+        env_steps_overflow=s["env_steps_overflow"],
     )
     msg.rejected_by_reason.update(s["rejected_by_reason"])
     msg.policy_return.update(s["policy_return"])

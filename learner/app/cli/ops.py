@@ -77,6 +77,14 @@ def cmd_status(args: argparse.Namespace) -> int:
         f"buffered {s.episodes_buffered}  lost {s.episodes_lost}  "
         f"abandoned {s.episodes_abandoned}"
     )
+    c = s.credits
+    print(
+        f"flow control: {c.streams} credit streams, {c.outstanding} episode slots out "
+        f"({c.reserve_steps} steps each), {c.waiting} waiting; waits {c.waits} "
+        f"({c.wait_seconds:.1f} s); promised {c.episodes_promised}, unpromised "
+        f"{c.episodes_unpromised}; env steps thrown away: stale {s.env_steps_stale:,}, "
+        f"overflow {s.env_steps_overflow:,}"
+    )
     if s.rejected_by_reason:
         print("rejected: " + ", ".join(f"{k} {v}" for k, v in sorted(s.rejected_by_reason.items())))
     for pid in sorted(s.policy_return):
@@ -92,9 +100,10 @@ def cmd_status(args: argparse.Namespace) -> int:
         if w.failed:
             print(f"  {w.worker_id:<12} FAILED after {w.restarts} restarts: {w.failed}")
             continue
+        credit = f"  credit {w.credit} (waited {w.credit_waits}x, {w.credit_wait_seconds:.1f}s)"
         print(
             f"  {w.worker_id:<12} episodes {w.episodes:>7}  restarts {w.restarts}  "
-            f"seen {w.last_seen_seconds_ago:.1f}s ago{on}"
+            f"seen {w.last_seen_seconds_ago:.1f}s ago{credit}{on}"
         )
     if s.ratings:
         best = sorted(s.ratings.items(), key=lambda kv: -kv[1])

@@ -5,7 +5,8 @@ against a small buffer, with a learner that trains, throw nothing away as overfl
 import threading
 
 import envs
-from learner.contract.client import LearnerClient
+from learner.app.cli.main import main
+from learner.contract.client import ADDRESS_FILE, OPERATOR_TOKEN_FILE, LearnerClient
 from learner.service.server import serve
 from scene_workers.client import SceneClient
 from tests.support.helpers import TOY, counts_add_up, toy_core, toy_episodes
@@ -82,11 +83,13 @@ def test_the_weights_stream_carries_the_credit_and_sends_notices(tmp_path):
         server.stop(grace=0)
 
 
-def test_many_streams_against_a_small_buffer_throw_nothing_away(tmp_path):
+def test_many_streams_against_a_small_buffer_throw_nothing_away(tmp_path, capsys):
     """16 scenes (SceneClient over gRPC) against a buffer of 1.25 rounds of 200 steps while
     the learner trains 3,000 env steps: zero overflow, every episode accounted for."""
     core = toy_core(tmp_path, scenes=16, steps=3_000, runtime={"buffer_rounds": 1.25})
-    server, port = serve(core, TOKEN, "127.0.0.1", 0)
+    server, port = serve(core, TOKEN, "127.0.0.1", 0, operator_token="operator")
+    (core.run.path / ADDRESS_FILE).write_text(f"127.0.0.1:{port}")
+    (core.run.path / OPERATOR_TOKEN_FILE).write_text("operator")
     scenes = [
         SceneClient(envs.make(TOY), core.problem.mapping, i, i, f"127.0.0.1:{port}", TOKEN)
         for i in range(16)
@@ -106,6 +109,8 @@ def test_many_streams_against_a_small_buffer_throw_nothing_away(tmp_path):
         for t in threads:
             t.join(timeout=120)
         assert not any(t.is_alive() for t in threads)
+        assert main(["status", "--run", str(core.run.path)]) == 0
+        shown = capsys.readouterr().out
     finally:
         stop.set()
         for scene in scenes:
@@ -124,5 +129,8 @@ def test_many_streams_against_a_small_buffer_throw_nothing_away(tmp_path):
     assert s["buffer_peak_steps"] <= s["buffer_limit_steps"]
     # the learner was the bottleneck: scenes waited for credit instead of playing in vain
     assert sum(r["credit_waits"] for r in results) > 0 and s["credits"]["waits"] > 0
+    assert "flow control: 0 credit streams" in shown  # they all left at the end
+    assert f"promised {s['credits']['episodes_promised']}, unpromised 0" in shown
+    assert "overflow 0" in shown and "credit 0 (waited " in shown
     # stale episodes stay few: each scene picks up the newest weights before an episode
     assert s["episodes_stale"] <= 0.05 * s["episodes_received"]
