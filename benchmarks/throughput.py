@@ -209,6 +209,8 @@ def _snap(job) -> dict[str, Any]:
         "version": s["version"],
         "buffered": s["episodes_buffered"],
         "stale": s["episodes_stale"],
+        "overflow": s["episodes_overflow"],
+        "wasted_steps": s["env_steps_stale"] + s["env_steps_overflow"],
         "lag": s["mean_policy_lag"],
         "workers": {w: v["steps"] for w, v in s["workers"].items()},
     }
@@ -353,6 +355,9 @@ def measure_train(scenes: int, seconds: float, seed: int) -> dict[str, Any]:
         else float("nan"),
         "episodes_stale": polls[-1]["stale"],
         "episodes_stale_in_window": polls[-1]["stale"] - polls[0]["stale"],
+        "episodes_overflow_in_window": polls[-1]["overflow"] - polls[0]["overflow"],
+        # env steps of stale and overflow episodes, played in vain (flow control's waste)
+        "wasted_env_steps_in_window": polls[-1]["wasted_steps"] - polls[0]["wasted_steps"],
         "mean_policy_lag": polls[-1]["lag"],
         "workers": workers,
         # raw: every update (its end on the window's clock) and every poll
@@ -677,6 +682,8 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
         row("  accepted during updates", r["accepted_steps_per_s_during_updates"], "steps/s")
         row("  accepted between updates", r["accepted_steps_per_s_between_updates"], "steps/s")
         row("  episodes gone stale in window", r["episodes_stale_in_window"], "episodes")
+        row("  episodes refused (overflow)", r["episodes_overflow_in_window"], "episodes")
+        row("  env steps thrown away", r["wasted_env_steps_in_window"], "steps")
     up = results.get("update", {})
     if "error" in up:
         row("learner update", None, "", "", up["error"])

@@ -63,6 +63,12 @@ def launch(
         "failed_workers": s["failed_workers"],  # given up on after their restarts: the error
         "removed": s["removed"],  # per worker scaled away: its last episode finished or abandoned
         "placement": s["placement"],  # the node, host and pid of the learner and each worker
+        # flow control: the credit ledger, and the env steps played in vain
+        "flow_control": {
+            **s["credits"],
+            "env_steps_stale": s["env_steps_stale"],
+            "env_steps_overflow": s["env_steps_overflow"],
+        },
     }
     untrained = run.read_json(UNTRAINED)
     counts = episode_accounting(s)  # how every episode sent ended: trained, stale, lost...

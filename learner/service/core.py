@@ -362,9 +362,10 @@ class LearnerCore:
 
     def leave_credits(self, worker_id: str, ticket: int) -> None:
         """The stream ended: its slots go to the others (a no-op if a newer stream of that
-        worker holds them, or it left already)."""
+        worker holds them, or it left already). Once the run is done the promises stand:
+        the streams end with it, before the episodes in play arrive."""
         with self._lock:
-            if self.credits.leave(worker_id, ticket, time.monotonic()):
+            if not self.done and self.credits.leave(worker_id, ticket, time.monotonic()):
                 self._grant()
                 self._changed.notify_all()
 

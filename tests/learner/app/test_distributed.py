@@ -40,6 +40,11 @@ def test_short_run_counts_add_up(ray_session, tmp_path):
     _check_counts(status, summary["workers"])
     assert sorted(summary["workers"]) == ["scene-0", "scene-1"]
     assert all(w["episodes"] > 0 for w in summary["workers"].values())
+    # flow control by credits: the scenes played only promised episodes, none refused
+    flow = json.loads((out / "summary.json").read_text())["flow_control"]
+    assert counts["episodes_overflow"] == 0 and flow["env_steps_overflow"] == 0
+    assert flow["episodes_unpromised"] == 0 and flow["episodes_promised"] > 0
+    assert all("credit_waits" in w for w in summary["workers"].values())
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["updates"] for r in rows] == list(range(1, summary["updates"] + 1))
     assert (out / "checkpoints" / "latest.pt").exists()

@@ -129,7 +129,7 @@ def test_many_streams_against_a_small_buffer_throw_nothing_away(tmp_path, capsys
     assert s["buffer_peak_steps"] <= s["buffer_limit_steps"]
     # the learner was the bottleneck: scenes waited for credit instead of playing in vain
     assert sum(r["credit_waits"] for r in results) > 0 and s["credits"]["waits"] > 0
-    assert "flow control: 0 credit streams" in shown  # they all left at the end
+    assert "flow control: 16 credit streams" in shown  # the run ended: promises stand
     assert f"promised {s['credits']['episodes_promised']}, unpromised 0" in shown
     assert "overflow 0" in shown and "credit 0 (waited " in shown
     # stale episodes stay few: each scene picks up the newest weights before an episode

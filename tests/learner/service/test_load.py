@@ -1,8 +1,9 @@
 """Load at the door: 32 scene streams on loopback push as fast as they can for a few
 seconds, one message in ten invalid, while the learner trains (``benchmarks/
-load_streams.py``, the same code). The buffer stays within its bound, every message is
-counted once, every invalid one under the reason it was made for, and the learner's
-memory does not keep growing. No timing is asserted."""
+load_streams.py``, the same code), the streams following credits. The buffer stays within
+its bound, every message is counted once, every invalid one under the reason it was made
+for, no valid one is refused as overflow, at most 5 % of the valid env steps are thrown
+away (stale), and the learner's memory does not keep growing. No timing is asserted."""
 
 import pytest
 
@@ -29,6 +30,12 @@ def test_32_streams_keep_the_learner_bounded_and_every_reject_counted(tmp_path):
     assert learner["episodes_rejected"] == invalid
     assert counts_add_up(learner)
     assert learner["episodes_duplicate"] == 0
+
+    # credits: every valid episode was promised, none refused; few stale
+    assert learner["episodes_overflow"] == 0 and streams["reply_overflow"] == 0
+    assert learner["credits"]["episodes_unpromised"] == 0
+    assert streams["credit_waits"] > 0  # the learner was the bottleneck: streams waited
+    assert r["waste"]["wasted_fraction"] <= 0.05, r["waste"]
 
     # backpressure, not a growing queue: the buffer never held more than its bound
     # (it takes episodes while below it, so the last one may pass it by its length - 1)
