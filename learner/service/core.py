@@ -111,7 +111,11 @@ class LearnerCore:
                 allow_snapshots=self.league is not None,
             )
         except Rejected as err:
-            self.count_reject(err.reason)
+            with self._lock:
+                self._count_reject(err.reason)
+                self.credits.skip(ep.worker_id, episode_index)  # its slot is used up
+                self._grant()
+                self._changed.notify_all()
             raise
         with self._lock:
             worker = self._see_worker(ep.worker_id, incarnation)
@@ -230,6 +234,9 @@ class LearnerCore:
                 self._buffer_steps -= ep.num_steps
             else:
                 keep.append(ep)
+        if len(keep) < len(self._buffer):
+            self._grant()  # the room they held, to the credit streams: the round must fill
+            self._changed.notify_all()
         self._buffer = keep
 
     def take_round(self, timeout: float | None = None) -> list[Episode] | None:

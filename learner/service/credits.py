@@ -124,6 +124,13 @@ class CreditLedger:
             self.unpromised += 1
         return promised
 
+    def skip(self, worker_id: str, episode_index: int) -> None:
+        """An episode of the stream that will never be buffered (refused at the door): its
+        slot is used up, and no reservation waits for it."""
+        s = self.streams.get(worker_id)
+        if s is not None and episode_index >= 0:
+            s.next_index = max(s.next_index, episode_index + 1)
+
     # -- grants -------------------------------------------------------------
     def room(self, buffered_steps: int, capacity: int, round_steps: int) -> int:
         """Env steps the ledger may promise beside the buffer: the capacity, or a round and

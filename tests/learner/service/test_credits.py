@@ -126,3 +126,12 @@ def test_a_round_can_always_fill_even_when_the_bound_is_tight():
     assert ledger.room(1000, 1100, ROUND) == 124
     ledger.grant(1000, 1100, ROUND, now=0.0)
     assert ledger.outstanding() == 1
+
+
+def test_an_episode_refused_at_the_door_uses_up_its_slot():
+    ledger = _ledger("a")
+    ledger.grant(1270, CAPACITY, ROUND, now=0.0)
+    assert ledger.until("a") == 1 and ledger.outstanding() == 1
+    ledger.skip("a", 0)  # episode 0 was rejected: no reservation waits for it
+    assert ledger.outstanding() == 0
+    assert ledger.grant(1270, CAPACITY, ROUND, now=0.0) == {"a": 2}

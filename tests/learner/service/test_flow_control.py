@@ -134,3 +134,18 @@ def test_many_streams_against_a_small_buffer_throw_nothing_away(tmp_path, capsys
     assert "overflow 0" in shown and "credit 0 (waited " in shown
     # stale episodes stay few: each scene picks up the newest weights before an episode
     assert s["episodes_stale"] <= 0.05 * s["episodes_received"]
+
+
+def test_buffered_episodes_gone_stale_give_their_room_back(tmp_path):
+    """Episodes that went stale in the buffer free their steps for new promises: the round
+    still fills (no learner waiting forever on scenes that wait for credit)."""
+    core = toy_core(tmp_path, steps_per_round=100, max_policy_lag=0, runtime={"buffer_rounds": 1.5})
+    core.join_credits("scene-0")
+    pushed = _follow_credit(core, "scene-0", toy_episodes(core, 14), "inc")
+    until = core.credits.until("scene-0")
+    assert pushed == 14 and 100 <= core.status()["buffer_steps"] < 150
+    core.algo.version += 1  # as if an update had been published: the buffer is stale
+    assert core.take_round(timeout=0.2) is None  # dropped, no round yet
+    s = core.status()
+    assert s["episodes_stale"] == 14 and s["buffer_steps"] == 0 and counts_add_up(s)
+    assert core.credits.until("scene-0") > until  # their room, promised again
