@@ -146,8 +146,8 @@ class SceneClient:
                         if not msg.actors:
                             continue  # a credit notice
                     if msg.buffer_full:
-                        # the learner has a full round: an episode played before its next
-                        # version would be stale, so the scene pauses until that version
+                        # (no credits) the buffer is full: an episode pushed before the next
+                        # version would be refused as overflow, so the scene pauses until it
                         with self._lock:
                             self._paused_at = msg.version
                         self.stats["pauses"] += 1

@@ -185,6 +185,11 @@ def run(args: argparse.Namespace) -> int:
         finishing=f"after finishing {finishing}" if finishing else "between episodes",
         abandoned=result["abandoned"],
     )
+    if result.get("credit_waits"):
+        _say(
+            f"{result['worker_id']}: waited {result['credit_waits']} times for the learner's "
+            f"credit ({result['credit_wait_seconds']:.1f} s)"
+        )
     _say(
         f"{result['worker_id']}: {result['episodes']} episodes ({result['env_steps']:,} env "
         f"steps), last with weights version {result['version']}; the learner accepted "
