@@ -3,10 +3,10 @@ episodes before they are played, so that a scene never plays one the buffer must
 
 The room is the buffer's: ``runtime.buffer_rounds x steps_per_round`` env steps. Each
 outstanding slot (granted, its episode not yet arrived) reserves ``reserve`` steps, the
-longest of the last ``window`` episodes (before any arrived, ``first_reserve``: the
-learner says a round, so the first grants are few but safe), and the
-ledger grants no more slots than fit beside the buffered steps:
-``buffered + outstanding x reserve <= capacity``. When a slot's episode arrives, its
+longest of the last ``window`` episodes (before any arrived, ``first_reserve``; the
+learner says a round, so the first grants are few but safe), and the ledger grants no
+more slots than fit beside the buffered steps: ``buffered + outstanding x reserve <=
+capacity``. When a slot's episode arrives, its
 reservation becomes its real length in the buffer; when a round is taken the buffer is
 empty and the room is granted again. A stream that leaves frees its slots. Free slots go
 to the streams with the fewest outstanding, one at a time (water-filling), so every
