@@ -155,7 +155,8 @@ class Stream:
         )
         self.metadata, self.wrong_metadata = metadata, wrong_metadata
         self.episodes = [pb.Episode.FromString(t) for t in templates]
-        self.steps = [m.trajectories[0].rewards.shape[0] for m in self.episodes]
+        # env steps of each, as Episode.num_steps counts them: the longest trajectory
+        self.steps = [max(t.rewards.shape[0] for t in m.trajectories) for m in self.episodes]
         incarnation = f"{os.getpid()}-{index}"
         for m in self.episodes:
             m.worker_id, m.incarnation = self.worker_id, incarnation
