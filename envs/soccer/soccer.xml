@@ -54,13 +54,16 @@
     <geom name="centre_circle" class="deco" type="cylinder" size="3 0.0005" pos="0 0 0.0005"
           rgba="0.35 0.65 0.35 1"/>
 
-    <!-- side walls and the end walls either side of each goal mouth -->
+    <!-- side walls and the end walls either side of each goal mouth; the end walls stop
+         where the goal's side boxes begin (|y| = 3.5), so no two boxes share a face: on
+         a shared face a ray's hit (wall or goal) would be decided by rounding, differently
+         at the two ends (tests/envs/test_soccer_mirror.py) -->
     <geom name="wall_north" class="wall" size="16.5 0.25 0.75" pos="0 10.25 0.75"/>
     <geom name="wall_south" class="wall" size="16.5 0.25 0.75" pos="0 -10.25 0.75"/>
-    <geom name="wall_west_n" class="wall" size="0.25 3.5 0.75" pos="-16.25 6.5 0.75"/>
-    <geom name="wall_west_s" class="wall" size="0.25 3.5 0.75" pos="-16.25 -6.5 0.75"/>
-    <geom name="wall_east_n" class="wall" size="0.25 3.5 0.75" pos="16.25 6.5 0.75"/>
-    <geom name="wall_east_s" class="wall" size="0.25 3.5 0.75" pos="16.25 -6.5 0.75"/>
+    <geom name="wall_west_n" class="wall" size="0.25 3.25 0.75" pos="-16.25 6.75 0.75"/>
+    <geom name="wall_west_s" class="wall" size="0.25 3.25 0.75" pos="-16.25 -6.75 0.75"/>
+    <geom name="wall_east_n" class="wall" size="0.25 3.25 0.75" pos="16.25 6.75 0.75"/>
+    <geom name="wall_east_s" class="wall" size="0.25 3.25 0.75" pos="16.25 -6.75 0.75"/>
 
     <!-- blue goal (-x): a box behind the line and a see-through mouth the rays hit -->
     <geom name="blue_goal_back" class="goal" size="0.25 3.5 0.75" pos="-18.25 0 0.75"
