@@ -20,7 +20,9 @@ and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
    batches ``update`` would build from one round of episodes (selection, GAE and batching
    not timed; ``update()`` as a whole is timed once, apart), against a bare torch loop over
    copies of the same ``Actor``/``Critic``, same minibatch size, epochs, loss terms, Adam and
-   gradient clip. ``torch.set_num_threads(1)`` for both.
+   gradient clip. ``torch.set_num_threads(1)`` for both (``--torch-threads``), on the torch
+   device ``--device`` (cpu, or cuda where torch sees one: the batches and both networks
+   live there, and each timing ends with ``torch.cuda.synchronize()``).
 5. ``broadcast``: one weights version: exporting the actors, ``encode_weights`` +
    ``SerializeToString``, and, with ``serve()`` in this process and a ``LearnerClient``
    weights stream open on loopback, the time from ``core.publish()`` of a bumped version
@@ -36,6 +38,7 @@ and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
     python benchmarks/throughput.py --only tight,update --seconds 5
     python benchmarks/throughput.py --only system --scenes 1 2 --seconds 10
     python benchmarks/throughput.py --skip train --out /tmp/throughput.json
+    python benchmarks/throughput.py --only update --device cuda --update-repeats 3
 
 Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
 workers of one CPU each (``runtime.scene_cpus``) can be scheduled on a smaller machine; the
@@ -52,6 +55,7 @@ import json
 import math
 import os
 import platform
+import re
 import shutil
 import statistics
 import tempfile
@@ -392,7 +396,7 @@ def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOCon
     eps = cfg.eps()
     params = [*actor.parameters(), *critic.parameters()]
     for _ in range(cfg.epochs):
-        order = torch.randperm(n)
+        order = torch.randperm(n, device=batch["obs"].device)
         for start in range(0, n - mb + 1, mb):
             idx = order[start : start + mb]
             adv = batch["advantages"][idx]
@@ -413,11 +417,19 @@ def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOCon
             optim.step()
 
 
-def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
-    torch.set_num_threads(1)
+def _sync(device: str) -> None:
+    """Wait for the queued kernels of ``device`` (a cuda timing ends here)."""
+    if device.startswith("cuda"):
+        torch.cuda.synchronize(device)
+
+
+def measure_update(
+    round_steps: int, repeats: int, seed: int, device: str = "cpu", threads: int = 1
+) -> dict[str, Any]:
+    torch.set_num_threads(threads)
     cfg = usv_cfg(seed=seed, steps_per_round=round_steps)
     problem = build_problem(cfg)
-    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping, device=device)
     episodes = record_episodes(problem, algo.actor_weights(), round_steps, 2, seed)
     # the batches update() would train on (its preparation, not timed here)
     batches, _ = algo.batches(episodes)
@@ -436,16 +448,20 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
         mb = min(ppo.minibatch_size, n)
         samples += ppo.epochs * (n // mb) * mb
     for _ in range(repeats):  # alternate, so that a busy moment hits both alike
+        _sync(device)
         start = time.perf_counter()
         for pid, batch in batches.items():
             algo.train_batch(pid, batch)
+        _sync(device)
         learner_s.append(time.perf_counter() - start)
         start = time.perf_counter()
         for pid, batch in batches.items():
             bare_train(*bare[pid], batch, ppo)
+        _sync(device)
         bare_s.append(time.perf_counter() - start)
     start = time.perf_counter()
     algo.update(episodes, 0.0)
+    _sync(device)
     full_s = time.perf_counter() - start
     learner_rate, bare_rate = samples / min(learner_s), samples / min(bare_s)
     return {
@@ -464,6 +480,10 @@ def measure_update(round_steps: int, repeats: int, seed: int) -> dict[str, Any]:
         "full_update_seconds": full_s,
         "full_update_env_steps_per_s": sum(ep.num_steps for ep in episodes) / full_s,
         "torch_threads": torch.get_num_threads(),
+        "device": device,
+        "device_name": torch.cuda.get_device_name(device)
+        if device.startswith("cuda")
+        else platform.processor() or platform.machine(),
     }
 
 
@@ -681,7 +701,7 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
     if "error" in up:
         row("learner update", None, "", "", up["error"])
     elif up:
-        row("learner train_batch", up["learner_samples_per_s"], "samples/s")
+        row(f"learner train_batch ({up['device']})", up["learner_samples_per_s"], "samples/s")
         row(
             "bare torch loop",
             up["bare_samples_per_s"],
@@ -740,6 +760,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-scenes", type=int, nargs="+", default=[2])
     parser.add_argument("--round-steps", type=int, default=TrainConfig().steps_per_round)
     parser.add_argument("--update-repeats", type=int, default=2)
+    parser.add_argument("--device", default="cpu", help="torch device of update: cpu, cuda[:N]")
+    parser.add_argument("--torch-threads", type=int, default=1, help="torch threads of update")
     parser.add_argument("--broadcast-repeats", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=10_000, help="ingest")
     parser.add_argument("--streams", type=int, default=4, help="ingest")
@@ -754,6 +776,12 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown measurements {sorted(unknown)}; known: {', '.join(MEASUREMENTS)}")
     todo = [m for m in MEASUREMENTS if m in chosen and m not in skipped]
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", args.device):
+        parser.error(f"--device: expected cpu, cuda or cuda:N, got {args.device!r}")
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        parser.error(f"--device {args.device}: torch {torch.__version__} sees no CUDA device")
+    if args.torch_threads < 1:
+        parser.error("--torch-threads must be >= 1")
 
     cores = os.cpu_count() or 1
     load_start = load()
@@ -764,7 +792,13 @@ def main(argv: list[str] | None = None) -> int:
         results["tight"] = _guard("tight", measure_tight, args.seconds, args.seed)
     if "update" in todo:
         results["update"] = _guard(
-            "update", measure_update, args.round_steps, args.update_repeats, args.seed
+            "update",
+            measure_update,
+            args.round_steps,
+            args.update_repeats,
+            args.seed,
+            args.device,
+            args.torch_threads,
         )
     if "broadcast" in todo:
         results["broadcast"] = _guard(
@@ -813,6 +847,8 @@ def main(argv: list[str] | None = None) -> int:
             "train_scenes": args.train_scenes,
             "round_steps": args.round_steps,
             "update_repeats": args.update_repeats,
+            "update_device": args.device,
+            "update_torch_threads": args.torch_threads,
             "broadcast_repeats": args.broadcast_repeats,
             "ingest_episodes": args.episodes,
             "ingest_streams": args.streams,

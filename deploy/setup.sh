@@ -28,6 +28,7 @@ command -v "$python" >/dev/null 2>&1 || python=python3
 "$python" -c 'import sys; assert sys.version_info[:2] == (3, 11), "Python 3.11 is needed"'
 [ -x .venv/bin/python ] || "$python" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-# torch is pinned in pyproject.toml to a CPU-installable release (no CUDA download).
+# torch is pinned in pyproject.toml; the build is the index's: PyPI's Linux wheel is the
+# CUDA one, a CPU index or wheel house gives +cpu (benchmarks/device_check.sh says which).
 .venv/bin/python -m pip install -q -e ".${extras}"
 echo "setup: ready (.venv)" >&2
