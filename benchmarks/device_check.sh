@@ -30,25 +30,30 @@
 # scripted players over wall-clock, one line per M), selfplay_vs_wallclock.png (mpo plot
 # curves). The run directories stay in DEVICE_CHECK_WORK (default: a new temporary folder).
 #
-# Settings (environment; dry-run values in brackets): DEVICE_CHECK_BUDGET 480 [170],
+# Settings (environment; dry-run values in brackets): DEVICE_CHECK_BUDGET 480 [240],
 # DEVICE_CHECK_SCENES "1 2 4 8 14" ["1 2"], DEVICE_CHECK_STEPS 150000 [6144],
-# DEVICE_CHECK_EVAL_EPISODES 100 [10], DEVICE_CHECK_RUN_LIMIT 75 [40] (the most seconds of
-# training one run may take: `mpo train --time-limit`; JSON says if a run fell short of the
-# budget), TORCH_INDEX (unset).
+# DEVICE_CHECK_EVAL_EPISODES 100 [10], DEVICE_CHECK_RUN_LIMIT 75 [60], TORCH_INDEX (unset).
+# A run trains for at most RUN_LIMIT seconds (`mpo train --time-limit`) and at most what the
+# budget leaves once each later run of the sweep is kept what it needs at least: its
+# RUN_OVERHEAD plus its env steps at SCENE_RATE per scene (30 s + 3,000/s [40 s +
+# 1,000/s]). The cpu baseline gets only what is left over. The JSON says whether a run
+# reached its env-step budget.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 DRY=${DEVICE_CHECK_DRY:-0}
 if [ "$DRY" = 1 ]; then
-  BUDGET=${DEVICE_CHECK_BUDGET:-170}
+  BUDGET=${DEVICE_CHECK_BUDGET:-240}
   SCENES=${DEVICE_CHECK_SCENES:-"1 2"}
   STEPS=${DEVICE_CHECK_STEPS:-6144}
   EVAL_EPISODES=${DEVICE_CHECK_EVAL_EPISODES:-10}
-  RUN_LIMIT=${DEVICE_CHECK_RUN_LIMIT:-40}
+  RUN_LIMIT=${DEVICE_CHECK_RUN_LIMIT:-60}
   ROUND_STEPS=1024   # env steps per update (TrainConfig.steps_per_round; default 4096)
   EVAL_EVERY=2       # updates between the evaluations during training
   EVAL_EVERY_EPISODES=10
   UPDATE_ARGS=(--round-steps 1024 --update-repeats 2)
+  RUN_OVERHEAD=40   # seconds a run needs beside training: Ray's start, three evaluations, exit
+  SCENE_RATE=1000   # env steps/s of one scene, to plan the budget (2 shared cores)
 else
   BUDGET=${DEVICE_CHECK_BUDGET:-480}
   SCENES=${DEVICE_CHECK_SCENES:-"1 2 4 8 14"}
@@ -59,8 +64,9 @@ else
   EVAL_EVERY=4
   EVAL_EVERY_EPISODES=50
   UPDATE_ARGS=(--update-repeats 3)
+  RUN_OVERHEAD=30
+  SCENE_RATE=3000
 fi
-RUN_OVERHEAD=45   # seconds a run needs beside training: Ray's start, three evaluations, exit
 REPORT_RESERVE=30 # kept back for the report stage
 OUT=${OUT:-./device_out}
 WORK=${DEVICE_CHECK_WORK:-$(mktemp -d)}
@@ -110,7 +116,11 @@ say "start: budget ${BUDGET} s, dry run ${DRY}, M = ${SCENES}, ${STEPS} env step
   "$(nproc) CPUs, OUT=${OUT}"
 
 # -- setup ---------------------------------------------------------------------------------
-venv_ok() { [ -x "$PY" ] && "$PY" -c 'import envs, learner, mujoco, ray, torch' >/dev/null 2>&1; }
+venv_ok() {  # the project and its heavy dependencies are installed (found, not imported)
+  [ -x "$PY" ] && "$PY" -c 'import importlib.util as u, sys
+sys.exit(any(u.find_spec(m) is None for m in ("envs", "learner", "mujoco", "ray", "torch")))' \
+    >/dev/null 2>&1
+}
 if venv_ok; then
   skip setup ".venv already has the project (deploy/setup.sh not run)"
 else
@@ -157,6 +167,7 @@ json.dump({
     "dry_run": "$DRY" == "1", "budget_s": $BUDGET, "cpus": $(nproc),
     "scenes": [$(echo "${MS[@]}" | tr ' ' ',')], "steps": $STEPS,
     "eval_episodes": $EVAL_EPISODES, "run_limit_s": $RUN_LIMIT,
+    "run_overhead_s": $RUN_OVERHEAD, "planning_scene_rate": $SCENE_RATE,
     "steps_per_round": $ROUND_STEPS, "eval_every": $EVAL_EVERY,
     "eval_every_episodes": $EVAL_EVERY_EPISODES,
     "sweep_learner": "cuda" if $CUDA else "cpu",
@@ -181,14 +192,16 @@ else
 fi
 
 # -- experiment (c) per wall-clock: M scene workers, the same env-step budget -------------------
-train() {  # NAME M RUNS_AFTER EXTRA_FLAGS...: one `mpo train` run sharing the time left fairly
-  local name=$1 m=$2 after=$3
+need() {  # M: the seconds a run of M scenes needs at least (scene-bound, SCENE_RATE each)
+  echo $((RUN_OVERHEAD + STEPS / (SCENE_RATE * $1) + 1))
+}
+train() {  # NAME M RESERVED EXTRA_FLAGS...: one `mpo train` run, leaving RESERVED seconds
+  local name=$1 m=$2 reserved=$3
   shift 3
-  local share=$((($(left) - REPORT_RESERVE) / (after + 1)))
-  local limit=$((share - RUN_OVERHEAD))
+  local limit=$(($(left) - REPORT_RESERVE - RUN_OVERHEAD - reserved))
   if ((limit > RUN_LIMIT)); then limit=$RUN_LIMIT; fi
-  if ((limit < 5)); then
-    skip "$name" "only $(left) s of the ${BUDGET} s budget left"
+  if ((limit < 10)); then
+    skip "$name" "only $(left) s of the ${BUDGET} s budget left (${reserved} s kept for the runs after it)"
     return 0
   fi
   stage "$name" $((limit + RUN_OVERHEAD)) "$REPORT_RESERVE" "$MPO" train --env usv --algo mpo \
@@ -197,14 +210,13 @@ train() {  # NAME M RUNS_AFTER EXTRA_FLAGS...: one `mpo train` run sharing the t
 }
 gpu_flags=()
 if [ "$CUDA" = 1 ]; then gpu_flags=(--learner-gpus 1); fi
-runs_after=${#MS[@]}
-if [ "$CUDA" = 1 ]; then runs_after=$((runs_after + 1)); fi
-for m in "${MS[@]}"; do
-  runs_after=$((runs_after - 1))
-  train "M$m" "$m" "$runs_after" "${gpu_flags[@]}"
+for i in "${!MS[@]}"; do
+  reserved=0  # what the later runs of the sweep need at least
+  for m in "${MS[@]:i+1}"; do reserved=$((reserved + $(need "$m"))); done
+  train "M${MS[i]}" "${MS[i]}" "$reserved" ${gpu_flags[@]+"${gpu_flags[@]}"}
 done
 if [ "$CUDA" = 1 ]; then
-  train "M${MAX_M}-cpu" "$MAX_M" 0
+  train "M${MAX_M}-cpu" "$MAX_M" 0  # only with time left over: nothing is kept for it
 else
   skip baseline "the sweep's learner was on cpu already (no CUDA): no separate cpu baseline"
 fi

@@ -30,15 +30,16 @@ Exact checks (seconds, deterministic):
 
 Statistical (slow, about a minute): all four players scripted, 300 seeded episodes from
 ``reset`` and the same 300 from their mirrored starts. In each set, among the episodes
-that end with a goal, blue's share must pass an exact two-sided binomial test of 1/2 at the
-1 % level. With about 90 decisive episodes in 300, this flags a gap like an earlier
-measurement's 21 % against 8 % (72 % of the goals to one team) with probability about 0.96
-in each set. The first set catches asymmetric physics, rays or players (then blue and red
-differ in both sets the same way) and biased spawns (then the gap reverses in the mirrored
-set); the mirrored set repeats the check with the spawns exchanged. The test prints each
-team's rate with its Wilson 95 % interval. It does not assert that each rate lies inside
-the other's interval: for fair teams at 300 episodes and rates near 15 %, that fails
-about one time in five.
+that end with a goal, blue's share must pass an exact two-sided binomial test of 1/2 at
+the 1 % level. Over 300 episodes it flags a gap like an earlier measurement's 21 % against
+8 % (72 % of the goals to one team) with probability 0.95 in each set; fair teams fail a
+set with probability 0.007 (both computed exactly for the multinomial of blue goal, red
+goal, timeout). The first set catches asymmetric physics, rays or players (then blue and
+red differ in both sets the same way) and biased spawns (then the gap reverses in the
+mirrored set); the mirrored set repeats the check with the spawns exchanged. The test
+prints each team's rate with its Wilson 95 % interval. It does not assert that each rate
+lies inside the other's interval: for fair teams at 300 episodes and rates of 15 %, that
+fails with probability 0.23.
 """
 
 from __future__ import annotations
