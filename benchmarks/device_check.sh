@@ -3,7 +3,7 @@
 # few minutes, the whole check at most DEVICE_CHECK_BUDGET seconds (480 = 8 min).
 #
 #   bash benchmarks/device_check.sh                                # on the GPU machine
-#   OUT=out DEVICE_CHECK_DRY=1 bash benchmarks/device_check.sh     # CPU dry run, ~2 min
+#   OUT=out DEVICE_CHECK_DRY=1 bash benchmarks/device_check.sh     # CPU dry run, M = 1, 2
 #
 # From a bare machine with the repository copied, in this order, each stage under
 # `timeout` (SIGINT, then SIGKILL 15 s later) within what is left of the budget:
@@ -30,12 +30,12 @@
 # scripted players over wall-clock, one line per M), selfplay_vs_wallclock.png (mpo plot
 # curves). The run directories stay in DEVICE_CHECK_WORK (default: a new temporary folder).
 #
-# Settings (environment; dry-run values in brackets): DEVICE_CHECK_BUDGET 480 [240],
+# Settings (environment; dry-run values in brackets): DEVICE_CHECK_BUDGET 480 [480],
 # DEVICE_CHECK_SCENES "1 2 4 8 14" ["1 2"], DEVICE_CHECK_STEPS 150000 [6144],
 # DEVICE_CHECK_EVAL_EPISODES 100 [10], DEVICE_CHECK_RUN_LIMIT 75 [60], TORCH_INDEX (unset).
 # A run trains for at most RUN_LIMIT seconds (`mpo train --time-limit`) and at most what the
 # budget leaves once each later run of the sweep is kept what it needs at least: its
-# RUN_OVERHEAD plus its env steps at SCENE_RATE per scene (30 s + 3,000/s [40 s +
+# RUN_OVERHEAD plus its env steps at SCENE_RATE per scene (30 s + 3,000/s [120 s +
 # 1,000/s]). The cpu baseline gets only what is left over. The JSON says whether a run
 # reached its env-step budget.
 set -euo pipefail
@@ -43,7 +43,7 @@ cd "$(dirname "$0")/.."
 
 DRY=${DEVICE_CHECK_DRY:-0}
 if [ "$DRY" = 1 ]; then
-  BUDGET=${DEVICE_CHECK_BUDGET:-240}
+  BUDGET=${DEVICE_CHECK_BUDGET:-480}
   SCENES=${DEVICE_CHECK_SCENES:-"1 2"}
   STEPS=${DEVICE_CHECK_STEPS:-6144}
   EVAL_EPISODES=${DEVICE_CHECK_EVAL_EPISODES:-10}
@@ -52,7 +52,8 @@ if [ "$DRY" = 1 ]; then
   EVAL_EVERY=2       # updates between the evaluations during training
   EVAL_EVERY_EPISODES=10
   UPDATE_ARGS=(--round-steps 1024 --update-repeats 2)
-  RUN_OVERHEAD=40   # seconds a run needs beside training: Ray's start, three evaluations, exit
+  RUN_OVERHEAD=120  # seconds a run needs beside training: Ray's start, three evaluations, exit
+  #                  (Ray's start alone took over 100 s on 2 cores shared with other jobs)
   SCENE_RATE=1000   # env steps/s of one scene, to plan the budget (2 shared cores)
 else
   BUDGET=${DEVICE_CHECK_BUDGET:-480}
