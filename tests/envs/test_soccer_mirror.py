@@ -28,7 +28,7 @@ Exact checks (seconds, deterministic):
   shared faces.);
 - a goal at either end gives the same rewards and outcomes, team for team.
 
-Statistical (slow, about a minute): all four players scripted, 300 seeded episodes from
+Statistical (slow, about two minutes of CPU): all four players scripted, 300 seeded episodes from
 ``reset`` and the same 300 from their mirrored starts. In each set, among the episodes
 that end with a goal, blue's share must pass an exact two-sided binomial test of 1/2 at
 the 1 % level. Over 300 episodes it flags a gap like an earlier measurement's 21 % against
@@ -39,7 +39,9 @@ red differ in both sets the same way) and biased spawns (then the gap reverses i
 mirrored set); the mirrored set repeats the check with the spawns exchanged. The test
 prints each team's rate with its Wilson 95 % interval. It does not assert that each rate
 lies inside the other's interval: for fair teams at 300 episodes and rates of 15 %, that
-fails with probability 0.23.
+fails with probability 0.23. Measured (this model, seeds 0 to 299): from resets blue 17.7 %
+[13.8, 22.4], red 13.7 % [10.2, 18.0], 94 goals, p = 0.26; from the mirrored starts blue
+14.7 % [11.1, 19.1], red 14.7 % [11.1, 19.1], 88 goals, p = 1.0.
 """
 
 from __future__ import annotations
