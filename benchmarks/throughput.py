@@ -22,7 +22,9 @@ and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
    copies of the same ``Actor``/``Critic``, same minibatch size, epochs, loss terms, Adam and
    gradient clip; and against ``ppo_fast.train_stacked`` (``ppo.fast_update``: the policies
    stacked, the same math) on a copy of the algorithm. ``torch.set_num_threads(1)`` for all
-   three (``--update-threads``).
+   three (``--torch-threads``), on the torch device ``--device`` (cpu, or cuda where torch
+   sees one: the batches and the networks live there, and each timing ends with
+   ``torch.cuda.synchronize()``).
 5. ``broadcast``: one weights version: exporting the actors, ``encode_weights`` +
    ``SerializeToString``, and, with ``serve()`` in this process and a ``LearnerClient``
    weights stream open on loopback, the time from ``core.publish()`` of a bumped version
@@ -38,6 +40,7 @@ and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
     python benchmarks/throughput.py --only tight,update --seconds 5
     python benchmarks/throughput.py --only system --scenes 1 2 --seconds 10
     python benchmarks/throughput.py --skip train --out /tmp/throughput.json
+    python benchmarks/throughput.py --only update --device cuda --update-repeats 3
 
 Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
 workers of one CPU each (``runtime.scene_cpus``) can be scheduled on a smaller machine; the
@@ -54,6 +57,7 @@ import json
 import math
 import os
 import platform
+import re
 import shutil
 import statistics
 import tempfile
@@ -401,7 +405,7 @@ def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOCon
     eps = cfg.eps()
     params = [*actor.parameters(), *critic.parameters()]
     for _ in range(cfg.epochs):
-        order = torch.randperm(n)
+        order = torch.randperm(n, device=batch["obs"].device)
         for start in range(0, n - mb + 1, mb):
             idx = order[start : start + mb]
             adv = batch["advantages"][idx]
@@ -422,11 +426,19 @@ def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOCon
             optim.step()
 
 
-def measure_update(round_steps: int, repeats: int, seed: int, threads: int) -> dict[str, Any]:
+def _sync(device: str) -> None:
+    """Wait for the queued kernels of ``device`` (a cuda timing ends here)."""
+    if device.startswith("cuda"):
+        torch.cuda.synchronize(device)
+
+
+def measure_update(
+    round_steps: int, repeats: int, seed: int, device: str = "cpu", threads: int = 1
+) -> dict[str, Any]:
     torch.set_num_threads(threads)
     cfg = usv_cfg(seed=seed, steps_per_round=round_steps)
     problem = build_problem(cfg)
-    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping, device=device)
     episodes = record_episodes(problem, algo.actor_weights(), round_steps, 2, seed)
     # the batches update() would train on (its preparation, not timed here)
     batches, _ = algo.batches(episodes)
@@ -449,8 +461,10 @@ def measure_update(round_steps: int, repeats: int, seed: int, threads: int) -> d
     cpu = {"learner": [], "bare": [], "fast": []}  # process CPU seconds: robust to a busy machine
 
     def timed(name: str, wall: list[float], run) -> None:
+        _sync(device)
         start, start_cpu = time.perf_counter(), time.process_time()
         run()
+        _sync(device)
         wall.append(time.perf_counter() - start)
         cpu[name].append(time.process_time() - start_cpu)
 
@@ -461,8 +475,10 @@ def measure_update(round_steps: int, repeats: int, seed: int, threads: int) -> d
     full_s = {}
     for fast_update in (False, True):
         algo.cfg = dataclasses.replace(algo.cfg, fast_update=fast_update)
+        _sync(device)
         start = time.perf_counter()
         algo.update(episodes, 0.0)
+        _sync(device)
         full_s[fast_update] = time.perf_counter() - start
     learner_rate, bare_rate = samples / min(learner_s), samples / min(bare_s)
     fast_rate = samples / min(fast_s)
@@ -491,6 +507,10 @@ def measure_update(round_steps: int, repeats: int, seed: int, threads: int) -> d
         "full_update_env_steps_per_s": sum(ep.num_steps for ep in episodes) / full_s[False],
         "full_fast_update_seconds": full_s[True],
         "torch_threads": torch.get_num_threads(),
+        "device": device,
+        "device_name": torch.cuda.get_device_name(device)
+        if device.startswith("cuda")
+        else platform.processor() or platform.machine(),
     }
 
 
@@ -710,7 +730,7 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
     if "error" in up:
         row("learner update", None, "", "", up["error"])
     elif up:
-        row("learner train_batch", up["learner_samples_per_s"], "samples/s")
+        row(f"learner train_batch ({up['device']})", up["learner_samples_per_s"], "samples/s")
         row(
             "bare torch loop",
             up["bare_samples_per_s"],
@@ -779,7 +799,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-scenes", type=int, nargs="+", default=[2])
     parser.add_argument("--round-steps", type=int, default=TrainConfig().steps_per_round)
     parser.add_argument("--update-repeats", type=int, default=2)
-    parser.add_argument("--update-threads", type=int, default=1, help="torch threads, update")
+    parser.add_argument("--device", default="cpu", help="torch device of update: cpu, cuda[:N]")
+    parser.add_argument("--torch-threads", type=int, default=1, help="torch threads of update")
     parser.add_argument("--broadcast-repeats", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=10_000, help="ingest")
     parser.add_argument("--streams", type=int, default=4, help="ingest")
@@ -794,6 +815,12 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown measurements {sorted(unknown)}; known: {', '.join(MEASUREMENTS)}")
     todo = [m for m in MEASUREMENTS if m in chosen and m not in skipped]
+    if not re.fullmatch(r"cpu|cuda(:\d+)?", args.device):
+        parser.error(f"--device: expected cpu, cuda or cuda:N, got {args.device!r}")
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        parser.error(f"--device {args.device}: torch {torch.__version__} sees no CUDA device")
+    if args.torch_threads < 1:
+        parser.error("--torch-threads must be >= 1")
 
     cores = os.cpu_count() or 1
     load_start = load()
@@ -809,7 +836,8 @@ def main(argv: list[str] | None = None) -> int:
             args.round_steps,
             args.update_repeats,
             args.seed,
-            args.update_threads,
+            args.device,
+            args.torch_threads,
         )
     if "broadcast" in todo:
         results["broadcast"] = _guard(
@@ -858,7 +886,8 @@ def main(argv: list[str] | None = None) -> int:
             "train_scenes": args.train_scenes,
             "round_steps": args.round_steps,
             "update_repeats": args.update_repeats,
-            "update_threads": args.update_threads,
+            "update_device": args.device,
+            "update_torch_threads": args.torch_threads,
             "broadcast_repeats": args.broadcast_repeats,
             "ingest_episodes": args.episodes,
             "ingest_streams": args.streams,
