@@ -91,6 +91,10 @@ def plan(exp: dict[str, Any], budget: float, runs_dir: Path) -> list[Run]:
     for seed, (method, opts), scenes in itertools.product(
         exp["seeds"], exp["methods"].items(), exp["scenes"]
     ):
+        opts = dict(opts)
+        # a method may take its runs from another experiment (the same settings, trained
+        # once): its run folders are that experiment's
+        source = opts.pop("runs_from", exp["name"])
         factor = scenes if exp.get("per_scene") else 1
         config = {
             **(exp.get("train") or {}),
@@ -103,7 +107,7 @@ def plan(exp: dict[str, Any], budget: float, runs_dir: Path) -> list[Run]:
         }
         if exp.get("steps_per_round"):
             config["steps_per_round"] = int(exp["steps_per_round"] * factor)
-        path = runs_dir / exp["name"] / f"{method}-m{scenes}-s{seed}"
+        path = runs_dir / source / f"{method}-m{scenes}-s{seed}"
         runs.append(Run(method, opts["algo"], scenes, seed, path, config))
     return runs
 
@@ -133,7 +137,17 @@ def train_one(run: Run) -> tuple[Run, int, float]:
     return run, rc, time.perf_counter() - start
 
 
+def check_settings(runs: list[Run]) -> None:
+    """A run folder trained before (by this experiment at another budget, or by the one
+    its method's ``runs_from`` names) must have had this run's settings."""
+    for run in runs:
+        cfg = run.path.parent / f"{run.label}.yaml"
+        if cfg.exists() and yaml.safe_load(cfg.read_text()) != run.config:
+            raise SystemExit(f"train: {cfg} holds other settings than {run.label} here")
+
+
 def stage_train(runs: list[Run], jobs: int) -> None:
+    check_settings(runs)
     todo = [r for r in runs if not r.done]
     print(f"train: {len(runs) - len(todo)} of {len(runs)} runs done, {len(todo)} to go")
     with ThreadPoolExecutor(max_workers=jobs) as pool:
