@@ -1,5 +1,6 @@
 """Throughput of the actor-learner runtime on the USV duel (attacker and defender, actors
-and critics 3 x 256, the ``PPOConfig`` defaults). Each number, what it measures:
+and critics of the ``PPOConfig`` defaults: 3 x 128 now, 3 x 256 when the committed
+``benchmarks/results/throughput*.json`` were measured). Each number, what it measures:
 
 1. ``tight``: one ``SceneRunner`` in this process playing whole episodes with ``NumpyActor``
    inference of ``PPOAlgorithm``'s exported weights, sampling and recording included, no

@@ -4,6 +4,7 @@
     python benchmarks/paper/run.py usv_scenes               # (c) M = 1, 2, 4
     python benchmarks/paper/run.py soccer_methods --budget 4 --jobs 8   # on a cluster node
     python benchmarks/paper/run.py usv_methods --stage figures          # redraw only
+    python benchmarks/paper/run.py usv_ablation --stage train --methods no-league  # some runs
 
 An experiment is a YAML file beside this script (``usv_methods.yaml`` ...): methods,
 scene counts, seeds and the env-step budget. Stages, each skipping what is done, so a
@@ -185,6 +186,11 @@ def main(argv: list[str] | None = None) -> int:
         help="multiply every run's env-step budget (default 1: ~1 h here)",
     )
     parser.add_argument("--jobs", type=int, default=1, help="runs trained at once")
+    parser.add_argument(
+        "--methods",
+        default="",
+        help="comma-separated: only these methods' runs (default: all the experiment's)",
+    )
     parser.add_argument("--episodes", type=int, default=1000, help="evaluation episodes")
     parser.add_argument("--runs-dir", type=Path, default=ROOT / "runs" / "paper")
     parser.add_argument(
@@ -198,6 +204,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--budget must be > 0, --jobs and --episodes >= 1")
     exp = load_experiment(args.experiment)
     runs = plan(exp, args.budget, args.runs_dir.resolve())
+    to_train = runs
+    if args.methods:
+        if args.stage != "train":
+            parser.error("--methods goes with --stage train (eval and figures take every run)")
+        chosen = [m.strip() for m in args.methods.split(",") if m.strip()]
+        unknown = sorted(set(chosen) - set(exp["methods"]))
+        if unknown:
+            known = ", ".join(exp["methods"])
+            parser.error(f"--methods: {unknown} not in {args.experiment} ({known})")
+        to_train = [r for r in runs if r.method in chosen]
     out = (args.out or HERE / "results" / args.experiment).resolve()
     out.mkdir(parents=True, exist_ok=True)
     stages = STAGES if args.stage == "all" else (args.stage,)
@@ -214,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     for stage in stages:
         if stage == "train":
-            stage_train(runs, args.jobs)
+            stage_train(to_train, args.jobs)
         elif stage == "eval":
             stage_eval(exp, runs, out, args.episodes)
         else:

@@ -52,7 +52,11 @@ class PPOConfig:
     # "joint": one clip over both (CleanRL's)
     grad_clip: str = "separate"
     norm_adv: bool = True  # normalise advantages per policy batch
-    hidden: int = 256  # width of the three hidden layers (the authors used 512; Sec. 4.2)
+    # width of the three hidden layers (the authors used 512; Sec. 4.2). 128 since USV env v1:
+    # an update costs 0.4 s instead of 1.1-1.2 s at 256 (one 4,096-step round, one thread),
+    # and the default distributed job, learner-bound at 256, collects 5,500 env steps/s
+    # instead of 3,000 on 2 cores
+    hidden: int = 128
     layers: int = 3  # hidden layers of actor and critic (Sec. 4.2)
     critic: str = "central"  # "central": own + all other obs of the scene (CTDE); "local"
     init_log_std: float = -0.5  # initial log std of Gaussian actors
@@ -225,7 +229,7 @@ class TrainConfig:
     env_config: dict = field(default_factory=dict)  # keyword overrides of the env's config
     algo: str = "mpo"  # "mpo" (Sec. 4), "ippo" (the PPO baseline), "maddpg"
     scenes: int = 4  # M parallel scenes (Sec. 4.1)
-    steps: int = 1_000_000  # budget: env steps over all scenes
+    steps: int = 3_000_000  # budget: env steps over all scenes (about 8.5 min here, distributed)
     time_limit: float = 0.0  # or stop after this many seconds of training (0: no limit)
     seed: int = 0
     steps_per_round: int = 4_096  # env steps of complete episodes between updates

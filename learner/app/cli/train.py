@@ -31,7 +31,7 @@ def add_parser(sub) -> None:
         type=positive_int,
         help="M parallel scenes (default: 4 serial, the CPU count distributed)",
     )
-    train.add_argument("--steps", type=positive_int, help="budget in env steps (default 1,000,000)")
+    train.add_argument("--steps", type=positive_int, help="budget in env steps (default 3,000,000)")
     train.add_argument(
         "--time-limit",
         type=non_negative_float,
