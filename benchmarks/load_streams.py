@@ -251,10 +251,11 @@ class Stream:
             self.stats["invalid_sent"][bad] += 1
             yield self.invalid[bad]
 
-    def _call(self, messages, metadata, bad: str | None) -> None:
-        """One push call; ``bad``: the invalid kind it may end with."""
+    def _call(self, messages, metadata, bad: str | None, counted: bool = False) -> None:
+        """One push call; ``bad``: the invalid kind it may end with (``counted``: already
+        counted as sent, before the call)."""
         self.stats["calls"] += 1
-        sent_bad = self.stats["invalid_sent"][bad] if bad else 0
+        sent_bad = self.stats["invalid_sent"][bad] - int(counted) if bad else 0
         try:
             reply = self.push(messages, metadata=metadata, timeout=600)
         except grpc.RpcError as err:
@@ -286,7 +287,11 @@ class Stream:
             if bad == "unauthenticated":  # the token goes with the call: a call of its own
                 self._call(self._messages(valid, None, deadline), self.metadata, None)
                 if time.monotonic() < deadline:
-                    self._call(self._messages(0, bad, deadline), self.wrong_metadata, bad)
+                    # the learner refuses the call at its start, whether its message left or
+                    # not: the call is what counts (counted in the generator, a deadline
+                    # passing in between once left the learner one refusal ahead)
+                    self.stats["invalid_sent"][bad] += 1
+                    self._call(iter([self.invalid[bad]]), self.wrong_metadata, bad, counted=True)
             else:
                 self._call(self._messages(valid, bad, deadline), self.metadata, bad)
         call.cancel()
