@@ -60,7 +60,15 @@ def test_short_run_counts_add_up(ray_session, tmp_path):
     assert again["updates"] > summary["updates"]
     # the summary's accounting covers both parts of the run, and still adds up
     assert again["counts"]["episodes_trained"] > counts["episodes_trained"]
-    assert again["counts"]["episodes_received"] >= counts["episodes_received"]
+    # the episodes the learner still buffered at the first part's last checkpoint move from
+    # received to lost (records.saved_counts: they went with its process), so received alone
+    # may shrink when the buffer held many (credits promise room for episodes in play);
+    # received + lost never does, and the lost are exactly those buffered ones
+    first, second = counts, again["counts"]
+    assert second["episodes_received"] + second["episodes_lost"] >= (
+        first["episodes_received"] + first["episodes_lost"]
+    )
+    assert second["episodes_lost"] - first["episodes_lost"] <= first["episodes_buffered"]
     assert counts_add_up(again["counts"])
     rows = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
     assert [r["updates"] for r in rows] == list(range(1, again["updates"] + 1))
