@@ -26,21 +26,9 @@ import time
 from pathlib import Path
 
 import envs
+from learner.eval.curves import eval_curve, first_crossing
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "league_hour.json"
-
-
-def first_crossing(rows: list[dict], agent: str, bar: float) -> dict | None:
-    """The first evaluation row of ``agent`` at or above ``bar``: its env steps and time."""
-    for row in rows:
-        rate = row.get(f"eval/{agent}/success_rate")
-        if rate is not None and rate >= bar:
-            return {
-                "env_steps": row["charts/env_steps"],
-                "seconds": row["time"],
-                "rate": rate,
-            }
-    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -81,12 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         "env_steps": summary["env_steps"],
         "updates": summary["updates"],
         "agents": {},
-        "curve": [
-            {k: v for k, v in r.items() if k.startswith("eval/") or k in ("time", "updates")}
-            | {"env_steps": r["charts/env_steps"]}
-            for r in rows
-            if any(k.startswith("eval/") for k in r)
-        ],
+        "curve": eval_curve(rows),
     }
     print(f"{'agent':<10}{'learned':>9}  {'95 % CI':<16}{'scripted':>9}  bar   first crossed")
     for agent, learned in summary["trained"].items():

@@ -46,6 +46,23 @@ class SoccerConfig:
     goalie_existential: float = 1.0 / 3000.0
     """Goalie: every step (rewards keeping the goal safe)."""
 
+    # Potential-based shaping (Ng, Harada and Russell 1999), not in ML-Agents' scene (0
+    # there and by default here): F = gamma * Phi(s') - Phi(s) per step, gamma =
+    # ``shaping_gamma``, so its discounted sum over an episode is gamma^T Phi(s_T) -
+    # Phi(s_0) whatever happens in between, and the optimal policies stay the same.
+    striker_ball_progress: float = 0.0
+    """Striker, per step: scale * (d_before - shaping_gamma * d_now), d = distance (m) of the
+    ball from the centre of the goal its team attacks (Phi = -scale * d)."""
+    goalie_ball_progress: float = 0.0
+    """Goalie, per step: the same term as ``striker_ball_progress`` (the ball moving
+    towards the other goal), with its own scale."""
+    striker_ball_approach: float = 0.0
+    """Striker, per step: scale * (d_before - shaping_gamma * d_now), d = distance (m) of the
+    striker from the ball (Phi = -scale * d): rewards going to the ball."""
+    shaping_gamma: float = 0.99
+    """Discount of the shaping terms, in (0, 1]: the learner's ``ppo.gamma`` (0.99 is the
+    default of both), so the shaping adds no bias. 1: d_before - d_now."""
+
     render_width: int = 640
     """Width of ``render()`` frames in pixels."""
     render_height: int = 360
@@ -69,6 +86,13 @@ class SoccerConfig:
         for name in ("spawn_jitter", "ball_jitter"):
             if getattr(self, name) < 0:
                 raise ValueError(f"soccer config: {name} must be >= 0, got {getattr(self, name)}")
+        for name in ("striker_ball_progress", "goalie_ball_progress", "striker_ball_approach"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"soccer config: {name} must be >= 0, got {getattr(self, name)}")
+        if not 0.0 < self.shaping_gamma <= 1.0:
+            raise ValueError(
+                f"soccer config: shaping_gamma must lie in (0, 1], got {self.shaping_gamma}"
+            )
         if self.ball_jitter > 5.0:
             raise ValueError(f"soccer config: ball_jitter must be <= 5, got {self.ball_jitter}")
         if self.spawn_jitter > 2.0:

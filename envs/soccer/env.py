@@ -13,6 +13,11 @@ Actions (discrete, pushes in the body frame):
   to the left), 4 rotate- (clockwise), 5 left, 6 right.
 
 Observations: 112 float32 from 14 rays, see ``envs/soccer/rays.py``.
+
+Rewards (``infos[agent]["reward_terms"]``): ``scored``, ``conceded``, ``existential``
+(ML-Agents' SoccerTwos) and the potential-based shaping terms ``ball_progress`` (the ball
+nearer the goal the team attacks) and ``ball_approach`` (a striker nearer the ball), 0
+unless their config scales are set.
 """
 
 from __future__ import annotations
@@ -112,12 +117,15 @@ REWARD_TERMS = {
     "conceded": _term_conceded,
     "existential": _term_existential,
 }
+# Potential-based shaping terms, computed per step from the state (0 unless configured).
+SHAPING_TERMS = ("ball_progress", "ball_approach")
 
 
 class SoccerEnv(ParallelEnv):
     """2v2 soccer; ``SoccerEnv(render_mode=None, **config)`` with ``SoccerConfig`` fields."""
 
-    metadata = {"render_modes": ["rgb_array"], "name": "soccer_v0", "render_fps": 20}
+    # version 0: ML-Agents' rewards; the shaping terms (off by default) leave it unchanged
+    metadata = {"render_modes": ["rgb_array"], "name": "soccer_v0", "version": 0, "render_fps": 20}
 
     def __init__(self, render_mode: str | None = None, **config: Any) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -172,6 +180,7 @@ class SoccerEnv(ParallelEnv):
             a: gymnasium.spaces.Discrete(n) for a, n in zip(AGENTS, self._n_actions, strict=True)
         }
         self._build_reward_tables()
+        self._build_shaping()
         self._rng = np.random.default_rng()
         self._steps = 0
         self._renderer: mujoco.Renderer | None = None
@@ -227,6 +236,7 @@ class SoccerEnv(ParallelEnv):
         """Apply one action per agent, advance ``frame_skip`` physics steps, observe."""
         index = self._action_indices(actions)  # validates everything before any change
         m, d = self.model, self.data
+        before = self._shaping_distances() if self._shaped else None
         d.ctrl[:] = self._ctrl_table[index]
         mujoco.mj_step(m, d, nstep=self.config.frame_skip)
         mujoco.mj_kinematics(m, d)  # geom poses of the final state, for the rays
@@ -247,6 +257,8 @@ class SoccerEnv(ParallelEnv):
         rewards = dict(self._rewards[event])
         terms = self._terms[event]
         infos = {a: {"reward_terms": dict(terms[a])} for a in AGENTS}
+        if before is not None:
+            self._add_shaping(before, rewards, infos)
         if terminated or truncated:
             for a in AGENTS:
                 infos[a].update(self._final[event][a])
@@ -355,6 +367,42 @@ class SoccerEnv(ParallelEnv):
             table[..., ids] = moves.reshape(shape)
         return table
 
+    def _build_shaping(self) -> None:
+        """Per-agent constants of the potential-based shaping terms (config ``*_ball_*``)."""
+        cfg = self.config
+        strikers = np.array([agent_kind(a) == "striker" for a in AGENTS])
+        self._progress_scale = np.where(
+            strikers, cfg.striker_ball_progress, cfg.goalie_ball_progress
+        )
+        self._approach_scale = np.where(strikers, cfg.striker_ball_approach, 0.0)
+        self._shaped = bool(self._progress_scale.any() or self._approach_scale.any())
+        # x of the centre of the goal each agent's team attacks: blue attacks +x.
+        self._attack_x = np.array(
+            [HALF_LENGTH if agent_team(a) == "blue" else -HALF_LENGTH for a in AGENTS]
+        )
+
+    def _shaping_distances(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per agent: the ball's distance from the goal its team attacks, and the agent's
+        distance from the ball (metres)."""
+        q = self.data.qpos
+        bx, by = q[self._ball_qpos], q[self._ball_qpos_y]
+        to_goal = np.hypot(bx - self._attack_x, by)
+        to_ball = np.hypot(q[self._qpos_x] - bx, q[self._qpos_y] - by)
+        return to_goal, to_ball
+
+    def _add_shaping(self, before: tuple[np.ndarray, np.ndarray], rewards: dict, infos: dict):
+        """Add F = gamma * Phi(s') - Phi(s) = scale * (d_before - gamma * d_now) for both
+        shaping terms to ``rewards`` and ``infos[agent]["reward_terms"]``."""
+        gamma = self.config.shaping_gamma
+        now = self._shaping_distances()
+        progress = self._progress_scale * (before[0] - gamma * now[0])
+        approach = self._approach_scale * (before[1] - gamma * now[1])
+        for i, a in enumerate(AGENTS):
+            terms = infos[a]["reward_terms"]
+            terms["ball_progress"] = float(progress[i])
+            terms["ball_approach"] = float(approach[i])
+            rewards[a] += float(progress[i] + approach[i])
+
     def _build_reward_tables(self) -> None:
         """Rewards, reward terms and last-step infos for each event, computed once."""
         cfg = self.config
@@ -366,7 +414,7 @@ class SoccerEnv(ParallelEnv):
                 terms[agent] = {
                     name: getattr(cfg, f"{kind}_{name}") * term(team, event) + 0.0  # no -0.0
                     for name, term in REWARD_TERMS.items()
-                }
+                } | dict.fromkeys(SHAPING_TERMS, 0.0)
                 rewards[agent] = float(sum(terms[agent].values()))
                 scored = _term_scored(team, event) > 0
                 conceded = _term_conceded(team, event) > 0

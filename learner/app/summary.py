@@ -9,7 +9,7 @@ from typing import Any
 from learner.contract.config import TrainConfig
 from learner.contract.inference import ActorWeights
 from learner.contract.problem import Problem, has_scripted
-from learner.eval.evaluate import evaluate
+from learner.eval.evaluate import evaluate, evaluate_teams
 from learner.eval.matchup import Side
 from learner.eval.plots import plot_learning_curve
 from learner.eval.recording import Recording, record_episode
@@ -34,7 +34,9 @@ def periodic_eval(
 ) -> tuple[dict[str, float], dict[str, Any]]:
     """The evaluation during training: ``eval/<agent>/success_rate`` (and its interval)
     of each agent learned against the scripted others, ``cfg.eval_every_episodes`` seeded
-    episodes per side; also the raw results."""
+    episodes per side, and for an env with teams (soccer) ``eval/team_<team>/
+    goal_difference`` (and its interval) of each whole team learned; also the raw
+    results of the agents."""
     if not cfg.eval_every:
         return {}, {}
     results = evaluate(
@@ -45,6 +47,13 @@ def periodic_eval(
         row[f"eval/{agent}/success_rate"] = r["success_rate"]
         row[f"eval/{agent}/ci95_low"], row[f"eval/{agent}/ci95_high"] = r["ci95"]
         row[f"eval/{agent}/return"] = r["return_mean"]
+    team_results = evaluate_teams(
+        cfg.env, cfg.env_config, problem.mapping, weights, cfg.eval_every_episodes, cfg.seed
+    )
+    for team, r in team_results.items():  # soccer: the whole team learned
+        g = r["goal_difference"]
+        row[f"eval/team_{team}/goal_difference"] = g["mean"]
+        row[f"eval/team_{team}/ci95_low"], row[f"eval/team_{team}/ci95_high"] = g["ci95"]
     return row, results
 
 

@@ -15,7 +15,7 @@ from typing import Any
 from learner.contract.inference import ActorWeights
 from learner.contract.mapping import PolicyMapping
 from learner.contract.problem import has_scripted
-from learner.eval.matchup import Side, play
+from learner.eval.matchup import Side, goal_difference, play
 
 
 def evaluate(
@@ -43,4 +43,56 @@ def evaluate(
         sides = {a: scripted for a in agents}
         sides[agent] = learned or scripted
         results[agent] = play(env_name, env_config, sides, episodes, seed)[agent].summary()
+    return results
+
+
+def teams(env_name: str, env_config: dict[str, Any], agents: list[str]) -> dict[str, list[str]]:
+    """The env's teams of two or more agents, ``{team: [agents]}`` (``{}`` for an env
+    without teams, or whose teams are single agents, like the USV duel)."""
+    import envs
+
+    env = envs.make(env_name, **env_config)
+    try:
+        team_of = getattr(env, "agent_team", None)
+        out: dict[str, list[str]] = {}
+        for a in agents:
+            team = team_of(a) if team_of is not None else ""
+            if team:
+                out.setdefault(team, []).append(a)
+        return {t: members for t, members in out.items() if len(members) > 1}
+    finally:
+        env.close()
+
+
+def evaluate_teams(
+    env_name: str,
+    env_config: dict[str, Any],
+    mapping: PolicyMapping,
+    weights: dict[str, ActorWeights] | None,
+    episodes: int,
+    seed: int,
+) -> dict[str, dict[str, Any]]:
+    """Per team (``teams``; an env with scripted players): the whole team learned
+    (``weights``; ``None``: scripted) against the scripted others, on the same seeded
+    start states as ``evaluate``. Each entry: ``goal_difference`` (the team's first
+    agent's ``scored`` minus ``conceded`` outcomes per episode, with its 95 % interval,
+    ``learner.eval.matchup.goal_difference``) and ``agents``, each member's summary."""
+    agents = list(mapping.agents)
+    if not has_scripted(env_name, agents):
+        return {}
+    scripted = Side("scripted")
+    learned = Side("trained", mapping=mapping, weights=weights) if weights is not None else None
+    results: dict[str, dict[str, Any]] = {}
+    for team, members in teams(env_name, env_config, agents).items():
+        sides = {a: scripted for a in agents}
+        for a in members:
+            sides[a] = learned or scripted
+        tallies = play(env_name, env_config, sides, episodes, seed)
+        first = tallies[members[0]]
+        results[team] = {
+            "goal_difference": goal_difference(
+                first.outcomes.get("scored", 0), first.outcomes.get("conceded", 0), first.episodes
+            ),
+            "agents": {a: tallies[a].summary() for a in members},
+        }
     return results

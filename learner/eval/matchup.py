@@ -51,6 +51,29 @@ def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+def goal_difference(scored: int, conceded: int, n: int, z: float = 1.96) -> dict[str, Any]:
+    """Mean goals scored minus conceded per episode, each episode ending on its first goal
+    (+1, -1 or 0), with a normal (Wald) 95 % interval for z = 1.96: mean +- z * sd / sqrt(n),
+    sd the episodes' sample standard deviation (n - 1). Fine for n in the hundreds."""
+    if n <= 0:
+        raise ValueError(f"goal_difference: n must be > 0, got {n}")
+    if scored < 0 or conceded < 0 or scored + conceded > n:
+        raise ValueError(
+            f"goal_difference: need 0 <= scored + conceded <= n = {n}, got {scored} + {conceded}"
+        )
+    mean = (scored - conceded) / n
+    second = (scored + conceded) / n  # mean of the squares (+-1 or 0)
+    var = max(second - mean * mean, 0.0) * n / max(n - 1, 1)
+    half = z * math.sqrt(var / n)
+    return {
+        "mean": mean,
+        "ci95": [mean - half, mean + half],
+        "scored": scored,
+        "conceded": conceded,
+        "episodes": n,
+    }
+
+
 @dataclass
 class Side:
     """Who plays a seat: scripted (``weights is None``) or a trained policy set."""

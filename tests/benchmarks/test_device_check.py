@@ -2,9 +2,10 @@
 dry run (``DEVICE_CHECK_DRY=1``: M = 1, 2, 6,144 env steps per run, 10 evaluation
 episodes; its limits are only bounds, 480 s in all): it runs every stage that needs no
 GPU, says that the cuda stages are skipped when torch sees no CUDA device, and writes the
-report its real run would write. Checked: the stages and their statuses, the keys of ``device_check.json``, every
-number in it finite, one sweep entry per M, each run at its env-step budget, and the files
-under ``$OUT`` (at most 8, what the device machine sends back). No timing is asserted."""
+report its real run would write. Checked: the stages and their statuses, the keys of
+``device_check.json``, every number in it finite, one sweep entry per M, each run at its
+env-step budget, and the files under ``$OUT`` (at most 8, what the device machine sends
+back). No timing is asserted."""
 
 from __future__ import annotations
 

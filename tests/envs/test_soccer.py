@@ -130,7 +130,13 @@ def test_episode_truncates_at_max_steps_with_timeout_outcome():
         assert infos[a]["success"] is (agent_kind(a) == "goalie")
         step = 1.0 / 3000.0 if agent_kind(a) == "goalie" else -1.0 / 3000.0
         assert rew[a] == pytest.approx(step)
-        assert infos[a]["reward_terms"] == {"scored": 0.0, "conceded": 0.0, "existential": step}
+        assert infos[a]["reward_terms"] == {
+            "scored": 0.0,
+            "conceded": 0.0,
+            "existential": step,
+            "ball_progress": 0.0,  # shaping is off by default
+            "ball_approach": 0.0,
+        }
     with pytest.raises(ValueError, match="reset"):
         env.step(NOOP)
 
@@ -173,6 +179,69 @@ def test_reward_scales_come_from_config():
     assert infos["red_striker"]["reward_terms"]["existential"] == -0.5
 
 
+def _ball_potentials(env):
+    """Per agent: d(ball, goal attacked) and d(agent, ball), read from the state."""
+    q = env.data.qpos
+    bx, by = q[env._ball_qpos], q[env._ball_qpos_y]
+    out = {}
+    for i, a in enumerate(AGENTS):
+        gx = 16.0 if agent_team(a) == "blue" else -16.0
+        px, py = q[env._qpos_x[i]], q[env._qpos_y[i]]
+        out[a] = (np.hypot(bx - gx, by), np.hypot(px - bx, py - by))
+    return out
+
+
+@pytest.mark.parametrize("gamma", [1.0, 0.97])
+def test_shaping_sums_to_the_potential_difference(gamma):
+    # Potential-based: the discounted sum of F = gamma Phi(s') - Phi(s) over an episode is
+    # gamma^T Phi(s_T) - Phi(s_0), Phi = -scale * d; gamma = 1: scale * (d_start - d_end).
+    scales = {"striker_ball_progress": 0.05, "goalie_ball_progress": 0.02,
+              "striker_ball_approach": 0.1}  # fmt: skip
+    env = SoccerEnv(max_steps=300, shaping_gamma=gamma, **scales)
+    env.reset(seed=3)
+    start = _ball_potentials(env)
+    rng = np.random.default_rng(0)
+    sums = dict.fromkeys(AGENTS, np.zeros(2))
+    t = 0
+    while env.agents:
+        actions = {a: int(rng.integers(env.action_space(a).n)) for a in AGENTS}
+        _, rew, _, _, infos = env.step(actions)
+        for a in AGENTS:
+            terms = infos[a]["reward_terms"]
+            sums[a] = sums[a] + gamma**t * np.array(
+                [terms["ball_progress"], terms["ball_approach"]]
+            )
+            assert sum(terms.values()) == pytest.approx(rew[a], abs=1e-12)
+        t += 1
+    end = _ball_potentials(env)
+    moved = 0.0
+    for a in AGENTS:
+        kind = agent_kind(a)
+        progress = scales[f"{kind}_ball_progress"]
+        approach = scales["striker_ball_approach"] if kind == "striker" else 0.0
+        want = (
+            progress * (start[a][0] - gamma**t * end[a][0]),
+            approach * (start[a][1] - gamma**t * end[a][1]),
+        )
+        np.testing.assert_allclose(sums[a], want, rtol=1e-9, atol=1e-9)
+        moved += abs(start[a][1] - end[a][1])
+    assert moved > 1.0  # the players did move: the sums are not trivially 0
+
+
+def test_ball_progress_rewards_the_team_the_ball_moves_towards():
+    env = SoccerEnv(striker_ball_progress=1.0, goalie_ball_progress=0.5, shaping_gamma=1.0)
+    env.reset(seed=0)
+    for a, (x, y) in zip(AGENTS, [(-14, 8), (-4, 8), (14, -8), (4, -8)], strict=True):
+        env.place(a, x, y)
+    env.place("ball", 0.0, 0.0, velocity=(6.0, 0.0))  # towards red's goal (+x)
+    _, rew, _, _, infos = env.step(NOOP)
+    gain = infos["blue_striker"]["reward_terms"]["ball_progress"]
+    assert gain > 0.1  # the ball got nearer the goal blue attacks
+    assert infos["red_striker"]["reward_terms"]["ball_progress"] == pytest.approx(-gain, rel=1e-6)
+    assert infos["blue_goalie"]["reward_terms"]["ball_progress"] == pytest.approx(gain / 2)
+    assert infos["blue_goalie"]["reward_terms"]["ball_approach"] == 0.0  # strikers only
+
+
 @pytest.mark.parametrize(
     "kwargs, field",
     [
@@ -186,6 +255,9 @@ def test_reward_scales_come_from_config():
         ({"striker_scored": math.nan}, "striker_scored"),
         ({"goalie_conceded": math.inf}, "goalie_conceded"),
         ({"render_width": 5000}, "render_width"),
+        ({"striker_ball_progress": -0.1}, "striker_ball_progress"),
+        ({"shaping_gamma": 0.0}, "shaping_gamma"),
+        ({"shaping_gamma": 1.5}, "shaping_gamma"),
     ],
 )
 def test_bad_config_raises_naming_the_field(kwargs, field):

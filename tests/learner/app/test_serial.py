@@ -175,3 +175,26 @@ def test_the_entropy_weight_and_lr_anneal_with_the_schedule_or_stay():
         stats = algo.update([ep], progress=0.75)
         assert stats["p0/charts/ent_coef"] == pytest.approx(expected)
         assert stats["p0/charts/learning_rate"] == pytest.approx(3e-4 * 0.25)
+
+
+def test_teams_and_team_evaluation():
+    import envs
+    from learner.contract.mapping import PolicyMapping
+    from learner.eval.evaluate import evaluate_teams, teams
+
+    assert teams("usv", {}, ["attacker", "defender"]) == {}  # one-boat "teams": none
+    soccer = ["blue_goalie", "blue_striker", "red_goalie", "red_striker"]
+    assert teams("soccer", {}, soccer) == {
+        "blue": ["blue_goalie", "blue_striker"],
+        "red": ["red_goalie", "red_striker"],
+    }
+    mapping = PolicyMapping(envs.make("soccer"), "team_kind")
+    out = evaluate_teams("soccer", {"max_steps": 150}, mapping, None, 12, 0)  # all scripted
+    for team, r in out.items():
+        g = r["goal_difference"]
+        assert g["episodes"] == 12 and g["scored"] + g["conceded"] <= 12
+        striker, goalie = r["agents"][f"{team}_striker"], r["agents"][f"{team}_goalie"]
+        assert striker["successes"] == g["scored"]  # the striker wins when its team scores
+        assert goalie["successes"] == 12 - g["conceded"]
+    # the same seeded start states for both teams: blue's goals are red's conceded ones
+    assert out["blue"]["goal_difference"]["scored"] == out["red"]["goal_difference"]["conceded"]

@@ -12,7 +12,7 @@ from PIL import Image
 from learner.app.cli.main import main
 from learner.app.serial import SerialTrainer
 from learner.contract.config import TrainConfig
-from learner.eval.matchup import Side, load_side, play, wilson
+from learner.eval.matchup import Side, goal_difference, load_side, play, wilson
 from learner.eval.parallel import Match, chunks, play_matches
 
 
@@ -49,6 +49,21 @@ def test_wilson_hand_computed():
     assert wilson(1000, 1000)[0] == pytest.approx(1000 / 1003.8416, abs=1e-9)
     with pytest.raises(ValueError):
         wilson(11, 10)
+
+
+def test_goal_difference_hand_computed():
+    # 30 won, 10 lost, 60 timeouts of 100: mean 0.2; the episodes' sample variance
+    # (0.4 - 0.04) * 100 / 99; half-width 1.96 * sqrt(var / 100) = 0.118193
+    g = goal_difference(30, 10, 100)
+    assert g["mean"] == pytest.approx(0.2)
+    assert g["ci95"] == pytest.approx([0.2 - 0.118193, 0.2 + 0.118193], abs=1e-6)
+    goals = np.array([1] * 30 + [-1] * 10 + [0] * 60)  # the same from the episodes
+    half = 1.96 * goals.std(ddof=1) / np.sqrt(goals.size)
+    assert g["ci95"] == pytest.approx([goals.mean() - half, goals.mean() + half], abs=1e-12)
+    assert goal_difference(0, 0, 50)["ci95"] == [0.0, 0.0]
+    for bad in ((60, 50, 100), (-1, 0, 10), (0, 0, 0)):
+        with pytest.raises(ValueError, match="goal_difference"):
+            goal_difference(*bad)
 
 
 def test_chunks_cover_every_episode_once():
