@@ -25,7 +25,9 @@ and critics of the ``PPOConfig`` defaults: 3 x 128 now, 3 x 256 when the committ
    stacked, the same math) on a copy of the algorithm. ``torch.set_num_threads(1)`` for all
    three (``--torch-threads``), on the torch device ``--device`` (cpu, or cuda where torch
    sees one: the batches and the networks live there, and each timing ends with
-   ``torch.cuda.synchronize()``).
+   ``torch.cuda.synchronize()``). Also the floor (``gemm_floor``): the matrix products of
+   the same pass alone; bare loop over floor bounds what any update at the same math can
+   gain over the bare loop here.
 5. ``broadcast``: one weights version: exporting the actors, ``encode_weights`` +
    ``SerializeToString``, and, with ``serve()`` in this process and a ``LearnerClient``
    weights stream open on loopback, the time from ``core.publish()`` of a bumped version
@@ -427,6 +429,39 @@ def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOCon
             optim.step()
 
 
+def gemm_floor(algo, batches: dict[str, dict[str, torch.Tensor]], cfg: PPOConfig) -> float:
+    """Seconds of the matrix products alone of one pass of ``cfg.epochs`` over ``batches``:
+    per minibatch step and layer of each actor and critic, the forward product and the two
+    of the backward pass (the input's gradient, skipped at the first layer, and the
+    weight's), on random data of the same shapes, without autograd, activations, losses
+    or Adam. Any update computing the same losses and gradients does at least these
+    products, so ``bare_seconds / gemm_floor`` bounds what a faster update at the same math
+    can gain over the bare loop on this CPU and thread count."""
+    products: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor | None]] = []
+    steps = 0
+    for pid, batch in batches.items():
+        n = int(batch["obs"].shape[0])
+        mb = min(cfg.minibatch_size, n)
+        steps_p = cfg.epochs * (n // mb)
+        steps = max(steps, steps_p)
+        for net in (algo.actors[pid], algo.critics[pid]):
+            for i, layer in enumerate(m for m in net.modules() if isinstance(m, torch.nn.Linear)):
+                w = layer.weight.detach()
+                x = torch.randn(mb, w.shape[1], device=w.device)
+                dy = torch.randn(mb, w.shape[0], device=w.device)
+                products.extend([(x, w, dy, w if i else None)] * steps_p)
+    with torch.no_grad():
+        _sync(str(products[0][1].device))
+        start = time.perf_counter()
+        for x, w, dy, w_in in products:
+            torch.mm(x, w.t())  # forward
+            torch.mm(dy.t(), x)  # the weight's gradient
+            if w_in is not None:
+                torch.mm(dy, w_in)  # the input's gradient
+        _sync(str(products[0][1].device))
+    return time.perf_counter() - start
+
+
 def _sync(device: str) -> None:
     """Wait for the queued kernels of ``device`` (a cuda timing ends here)."""
     if device.startswith("cuda"):
@@ -473,6 +508,7 @@ def measure_update(
         timed("learner", learner_s, lambda: [algo.train_batch(p, b) for p, b in batches.items()])
         timed("bare", bare_s, lambda: [bare_train(*bare[p], b, ppo) for p, b in batches.items()])
         timed("fast", fast_s, lambda: train_stacked(batches, *fast_args))
+    floor_s = [gemm_floor(algo, batches, ppo) for _ in range(repeats)]
     full_s = {}
     for fast_update in (False, True):
         algo.cfg = dataclasses.replace(algo.cfg, fast_update=fast_update)
@@ -500,6 +536,9 @@ def measure_update(
         "fast_seconds": fast_s,
         "fast_samples_per_s": fast_rate,
         "fast_over_bare": fast_rate / bare_rate,
+        "gemm_floor_seconds": floor_s,
+        # the most any update at the same math could gain over the bare loop here
+        "bare_over_gemm_floor": min(bare_s) / min(floor_s),
         "cpu_seconds": cpu,
         "fast_over_bare_cpu": min(cpu["bare"]) / min(cpu["fast"]),
         "fast_over_learner_cpu": min(cpu["learner"]) / min(cpu["fast"]),
@@ -748,6 +787,8 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
         )
         row("  fast over bare, by CPU time", up["fast_over_bare_cpu"], "x", fmt=".2f")
         row("  fast over train_batch, by CPU time", up["fast_over_learner_cpu"], "x", fmt=".2f")
+        row("  matrix products alone (the floor)", min(up["gemm_floor_seconds"]), "s", fmt=".3f")
+        row("  bare over the floor (max gain)", up["bare_over_gemm_floor"], "x", fmt=".2f")
         row("  whole update() of the round", up["full_update_seconds"], "s", fmt=".2f")
         row("  whole update(), fast path", up["full_fast_update_seconds"], "s", fmt=".2f")
     b = results.get("broadcast", {})
