@@ -37,13 +37,18 @@ and critics of the ``PPOConfig`` defaults: 3 x 128 now, 3 x 256 when the committ
    ``ingest_only`` core drained by its own ``train_forever`` thread: episodes/s, env steps/s,
    MB/s of serialised messages. The episodes are ``--templates`` real USV episodes (version
    0, the run's policy ids) reused with distinct ``worker_id``/``episode_index`` values.
-   Client and server share this process (and its GIL).
+   Client and server share this process (and its GIL). With ``--ingest-procs P`` also the
+   same streams from P light client processes (``benchmarks/ingest_client.py``: grpc and
+   the protos only, every message serialised before the clock starts), ``--ingest-batch
+   B`` episodes per message (``PushEpisodeBatches`` for B > 1), against the target of
+   1,000,000 env steps/s; both rows in the table.
 
     python benchmarks/throughput.py                              # everything, ~5 minutes
     python benchmarks/throughput.py --only tight,update --seconds 5
     python benchmarks/throughput.py --only system --scenes 1 2 --seconds 10
     python benchmarks/throughput.py --skip train --out /tmp/throughput.json
     python benchmarks/throughput.py --only update --device cuda --update-repeats 3
+    python benchmarks/throughput.py --only ingest --ingest-procs 2 --ingest-batch 32
 
 Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
 workers of one CPU each (``runtime.scene_cpus``) can be scheduled on a smaller machine; the
@@ -54,6 +59,7 @@ target, and the JSON (``--out``) holds every raw number and the settings used.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import dataclasses
 import json
@@ -89,6 +95,7 @@ ENV = "usv"
 MEASUREMENTS = ("tight", "system", "train", "update", "broadcast", "ingest")
 TOKEN = "benchmark-token"
 TIGHT_TARGET = 15_000.0  # env steps/s of one scene on one core
+INGEST_TARGET = 1_000_000  # env steps/s into one learner from client processes (issue 14)
 SYSTEM_TARGET = 0.80  # accepted steps/s of M = 2 ingesting, over 2 x tight
 TRAIN_TARGET = 2_000.0  # env steps/s end to end, training
 UPDATE_TARGET = 0.90  # learner samples/s over bare torch samples/s
@@ -623,7 +630,17 @@ def measure_broadcast(repeats: int, seed: int) -> dict[str, Any]:
 
 
 # -- 6. ingest through gRPC -------------------------------------------------------------
-def measure_ingest(episodes: int, streams: int, templates: int, seed: int) -> dict[str, Any]:
+def measure_ingest(
+    episodes: int, streams: int, templates: int, seed: int, procs: int = 0, batch: int = 1
+) -> dict[str, Any]:
+    """gRPC ingest into an ``ingest_only`` learner served from this process: ``streams``
+    streams in this process's threads (``procs`` 0, the older measurement: client and
+    server share the GIL), or spread over ``procs`` light client processes
+    (``benchmarks/ingest_client.py``), ``batch`` episodes per message."""
+    if procs > 0:
+        return _ingest_procs(episodes, streams, templates, seed, procs, batch)
+    if batch != 1:
+        raise ValueError("ingest: --ingest-batch needs --ingest-procs > 0")
     from learner.contract.client import LearnerClient
     from learner.service.server import serve
     from protos import mpo_pb2 as pb
@@ -685,6 +702,70 @@ def measure_ingest(episodes: int, streams: int, templates: int, seed: int) -> di
         "mb_per_s": total_bytes / 1e6 / elapsed,
         "accepted": sum(r.accepted for r in replies),
         "stale": sum(r.stale for r in replies),
+        "counts": {k: v for k, v in status.items() if k.startswith("episodes_")},
+        "rejected_by_reason": status["rejected_by_reason"],
+    }
+
+
+@contextlib.contextmanager
+def ingest_server(templates: int, seed: int):
+    """An ``ingest_only`` learner served on 127.0.0.1 from this process, drained by its own
+    ``train_forever`` thread, and a file of ``templates`` recorded USV episodes for
+    ``benchmarks/ingest_client.py``: yields ``(address, templates_path, core, publish)``,
+    ``publish()`` publishing a new weights version and returning its number."""
+    import ingest_client
+
+    from learner.service.server import serve
+
+    cfg = usv_cfg(seed=seed, steps=10**12, checkpoint_every=10**6, runtime={"ingest_only": True})
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    runner = SceneRunner(envs.make(ENV), problem.mapping, 0, seed, worker_id="scene-0")
+    runner.set_weights(algo.actor_weights(), 0)
+    recorded = [runner.run_episode() for _ in range(templates)]
+    tmp = Path(tempfile.mkdtemp(prefix="mpo-throughput-"))
+    path = tmp / "templates.bin"
+    ingest_client.write_templates(
+        path,
+        [encode_episode(ep).SerializeToString() for ep in recorded],
+        [ep.num_steps for ep in recorded],
+    )
+    core = LearnerCore(cfg, algo, problem, RunDir(tmp / "run", tensorboard=False))
+    stop = threading.Event()
+    drain = threading.Thread(target=core.train_forever, args=(stop,), daemon=True)
+    drain.start()
+    server, port = serve(core, TOKEN)
+
+    def publish() -> int:
+        algo.version += 1
+        core.publish()
+        return algo.version
+
+    try:
+        yield f"127.0.0.1:{port}", path, core, publish
+    finally:
+        stop.set()
+        core.stop()
+        drain.join(timeout=10)
+        server.stop(grace=0)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _ingest_procs(
+    episodes: int, streams: int, templates: int, seed: int, procs: int, batch: int
+) -> dict[str, Any]:
+    import ingest_client
+
+    with ingest_server(templates, seed) as (address, path, core, _):
+        per_stream = max(1, episodes // streams)
+        result = ingest_client.run_clients(address, TOKEN, path, streams, procs, per_stream, batch)
+        status = core.status()
+    return {
+        **result,
+        "templates": templates,
+        "how": f"{procs} client processes (benchmarks/ingest_client.py), {batch} episodes per "
+        "message, templates re-sent with distinct worker_id/episode_index, version 0",
+        "mean_episode_bytes": result["bytes"] / result["episodes"],
         "counts": {k: v for k, v in status.items() if k.startswith("episodes_")},
         "rejected_by_reason": status["rejected_by_reason"],
     }
@@ -808,6 +889,23 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
         row(name, g["episodes_per_s"], "episodes/s")
         row("  env steps", g["env_steps_per_s"], "steps/s")
         row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
+    g = results.get("ingest_procs", {})
+    if "error" in g:
+        row("gRPC ingest, client processes", None, "", "", g["error"])
+    elif g:
+        name = (
+            f"gRPC ingest {g['episodes']:,} eps, {g['streams']} streams in {g['procs']} "
+            f"processes, {g['batch']} eps/message"
+        )
+        row(name, g["episodes_per_s"], "episodes/s")
+        row(
+            "  env steps",
+            g["env_steps_per_s"],
+            "steps/s",
+            f">= {INGEST_TARGET:,.0f}",
+            _judge(g["env_steps_per_s"], INGEST_TARGET),
+        )
+        row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
     return rows
 
 
@@ -847,6 +945,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=10_000, help="ingest")
     parser.add_argument("--streams", type=int, default=4, help="ingest")
     parser.add_argument("--templates", type=int, default=32, help="distinct recorded episodes")
+    parser.add_argument(
+        "--ingest-procs", type=int, default=0, help="ingest: client processes (0: threads here)"
+    )
+    parser.add_argument("--ingest-batch", type=int, default=1, help="ingest: episodes/message")
     parser.add_argument("--ray-cpus", type=int, default=None, help="default max(4, M)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
@@ -889,6 +991,17 @@ def main(argv: list[str] | None = None) -> int:
         results["ingest"] = _guard(
             "ingest", measure_ingest, args.episodes, args.streams, args.templates, args.seed
         )
+        if args.ingest_procs > 0:  # the new figure beside the older one, in one run
+            results["ingest_procs"] = _guard(
+                "ingest from client processes",
+                measure_ingest,
+                args.episodes,
+                args.streams,
+                args.templates,
+                args.seed,
+                args.ingest_procs,
+                args.ingest_batch,
+            )
     ray_cpus = None
     if "system" in todo or "train" in todo:
         import ray
@@ -934,6 +1047,8 @@ def main(argv: list[str] | None = None) -> int:
             "ingest_episodes": args.episodes,
             "ingest_streams": args.streams,
             "ingest_templates": args.templates,
+            "ingest_procs": args.ingest_procs,
+            "ingest_batch": args.ingest_batch,
             "seed": args.seed,
             "ray_num_cpus": ray_cpus,
             "ray_dashboard": False,
@@ -953,6 +1068,7 @@ def main(argv: list[str] | None = None) -> int:
             "train_steps_per_s": TRAIN_TARGET,
             "update_ratio": UPDATE_TARGET,
             "fast_update_over_bare": FAST_TARGET,
+            "ingest_procs_steps_per_s": INGEST_TARGET,
         },
         "results": results,
         "table": [dict(zip(COLUMNS, r, strict=True)) for r in rows],

@@ -58,6 +58,12 @@ class Episode(_message.Message):
     trajectories: _containers.RepeatedCompositeFieldContainer[AgentTrajectory]
     def __init__(self, scene_id: _Optional[int] = ..., worker_id: _Optional[str] = ..., incarnation: _Optional[str] = ..., episode_index: _Optional[int] = ..., trajectories: _Optional[_Iterable[_Union[AgentTrajectory, _Mapping]]] = ...) -> None: ...
 
+class EpisodeBatch(_message.Message):
+    __slots__ = ("episodes",)
+    EPISODES_FIELD_NUMBER: _ClassVar[int]
+    episodes: _containers.RepeatedScalarFieldContainer[bytes]
+    def __init__(self, episodes: _Optional[_Iterable[bytes]] = ...) -> None: ...
+
 class PushSummary(_message.Message):
     __slots__ = ("accepted", "stale", "overflow")
     ACCEPTED_FIELD_NUMBER: _ClassVar[int]

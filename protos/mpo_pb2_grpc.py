@@ -39,6 +39,11 @@ class LearnerStub:
                 request_serializer=protos_dot_mpo__pb2.Episode.SerializeToString,
                 response_deserializer=protos_dot_mpo__pb2.PushSummary.FromString,
                 _registered_method=True)
+        self.PushEpisodeBatches = channel.stream_unary(
+                '/mpo.v1.Learner/PushEpisodeBatches',
+                request_serializer=protos_dot_mpo__pb2.EpisodeBatch.SerializeToString,
+                response_deserializer=protos_dot_mpo__pb2.PushSummary.FromString,
+                _registered_method=True)
         self.StreamWeights = channel.unary_stream(
                 '/mpo.v1.Learner/StreamWeights',
                 request_serializer=protos_dot_mpo__pb2.WeightsRequest.SerializeToString,
@@ -69,6 +74,15 @@ class LearnerServicer:
         on the first malformed episode (that one changes nothing). Promised episodes
         (Weights.credit) are buffered; others that find the buffer full are counted as
         overflow, and a weights stream without credits says so (buffer_full).
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
+    def PushEpisodeBatches(self, request_iterator, context):
+        """The same, several episodes per message (fewer calls per episode at high rates):
+        the episodes of a message are taken in order; the first malformed one ends the call
+        as in PushEpisodes, and the ones before it stand.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
@@ -106,6 +120,11 @@ def add_LearnerServicer_to_server(servicer, server):
             'PushEpisodes': grpc.stream_unary_rpc_method_handler(
                     servicer.PushEpisodes,
                     request_deserializer=protos_dot_mpo__pb2.Episode.FromString,
+                    response_serializer=protos_dot_mpo__pb2.PushSummary.SerializeToString,
+            ),
+            'PushEpisodeBatches': grpc.stream_unary_rpc_method_handler(
+                    servicer.PushEpisodeBatches,
+                    request_deserializer=protos_dot_mpo__pb2.EpisodeBatch.FromString,
                     response_serializer=protos_dot_mpo__pb2.PushSummary.SerializeToString,
             ),
             'StreamWeights': grpc.unary_stream_rpc_method_handler(
@@ -155,6 +174,33 @@ class Learner:
             target,
             '/mpo.v1.Learner/PushEpisodes',
             protos_dot_mpo__pb2.Episode.SerializeToString,
+            protos_dot_mpo__pb2.PushSummary.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def PushEpisodeBatches(request_iterator,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.stream_unary(
+            request_iterator,
+            target,
+            '/mpo.v1.Learner/PushEpisodeBatches',
+            protos_dot_mpo__pb2.EpisodeBatch.SerializeToString,
             protos_dot_mpo__pb2.PushSummary.FromString,
             options,
             channel_credentials,

@@ -85,6 +85,11 @@ class LearnerClient:
     def push_future(self, episodes):
         return self.stub.PushEpisodes.future(iter(episodes), metadata=self.metadata)
 
+    def push_batches(self, batches, timeout: float | None = None) -> pb.PushSummary:
+        """Stream ``batches`` (an iterable of ``pb.EpisodeBatch``, each holding serialised
+        episodes) in one call of ``PushEpisodeBatches``."""
+        return self.stub.PushEpisodeBatches(iter(batches), metadata=self.metadata, timeout=timeout)
+
     def weights(self, worker_id: str, have_version: int = -1, credits: bool = False):
         """The weights stream: an iterator of ``pb.Weights`` (cancel() to stop). With
         ``credits``, the learner promises this worker room (``Weights.credit``) and sends

@@ -91,6 +91,20 @@ def parse_episode(data: bytes) -> pb.Episode:
         raise WireError("undecodable", f"not an Episode message: {err}") from err
 
 
+def parse_batch(data: bytes) -> pb.EpisodeBatch:
+    """The ``EpisodeBatch`` message of serialised bytes (its episodes still bytes, parsed
+    one by one with ``parse_episode``); ``WireError("undecodable")`` if they are not one."""
+    try:
+        return pb.EpisodeBatch.FromString(data)
+    except DecodeError as err:
+        raise WireError("undecodable", f"not an EpisodeBatch message: {err}") from err
+
+
+def encode_batch(episodes: list[bytes]) -> bytes:
+    """The serialised ``EpisodeBatch`` of serialised episodes (``Episode`` bytes)."""
+    return pb.EpisodeBatch(episodes=episodes).SerializeToString()
+
+
 def decode_episode(msg: pb.Episode) -> Episode:
     trajectories: dict[str, AgentTrajectory] = {}
     outcome: dict[str, str] = {}

@@ -15,9 +15,11 @@ A refused push ends its call with one status, and its reason is counted
 - ``UNAUTHENTICATED``: missing or wrong token (``unauthenticated``);
 - ``PERMISSION_DENIED``: the scene token on a control call, ``Scale`` or ``Checkpoint``
   (``permission_denied``);
-- ``RESOURCE_EXHAUSTED``: an episode over ``max_episode_bytes`` (``too_large``); one over
-  gRPC's own cap (twice that, plus 1 MiB) is refused by gRPC before it reaches us, uncounted;
-- ``INVALID_ARGUMENT``: bytes that are no ``Episode`` (``undecodable``), arrays that do not
+- ``RESOURCE_EXHAUSTED``: an episode over ``max_episode_bytes`` (``too_large``); a message
+  over gRPC's own cap (twice that, plus 1 MiB; a batch of episodes counts whole) is refused
+  by gRPC before it reaches us, uncounted;
+- ``INVALID_ARGUMENT``: bytes that are no ``Episode`` or ``EpisodeBatch`` (``undecodable``),
+  arrays that do not
   decode (``learner.contract.wire``) or an episode that does not fit the run
   (``learner.service.validate``).
 """
@@ -30,7 +32,7 @@ from concurrent import futures
 import grpc
 
 from learner.contract.client import LEARNER_SERVICE
-from learner.contract.wire import WireError, decode_episode, parse_episode
+from learner.contract.wire import WireError, decode_episode, parse_batch, parse_episode
 from learner.service.access import Access
 from learner.service.core import LearnerCore
 from learner.service.health import LearnerHealth
@@ -50,28 +52,47 @@ class LearnerServicer:
     def PushEpisodes(self, request_iterator, context):
         """Each request is the serialised bytes of an ``Episode``: parsed here, so that bytes
         that are no message are refused and counted like any other malformed episode."""
-        accepted = stale = overflow = 0
+        counts = {"accepted": 0, "stale": 0, "overflow": 0}
         for data in request_iterator:
-            if len(data) > self.max_episode_bytes:
-                self.core.count_reject("too_large")
-                context.abort(
-                    grpc.StatusCode.RESOURCE_EXHAUSTED,
-                    f"too_large: episode of {len(data)} bytes exceeds {self.max_episode_bytes}",
-                )
+            self._push_one(data, context, counts)
+        return pb.PushSummary(**counts)
+
+    def PushEpisodeBatches(self, request_iterator, context):
+        """Each request is the serialised bytes of an ``EpisodeBatch``: its episodes are
+        taken in order, each exactly as ``PushEpisodes`` takes one (the same checks, counts
+        and refusals); bytes that are no batch are refused as ``undecodable``."""
+        counts = {"accepted": 0, "stale": 0, "overflow": 0}
+        for data in request_iterator:
             try:
-                msg = parse_episode(data)
-                ep = decode_episode(msg)
+                batch = parse_batch(data)
             except WireError as err:
                 self.core.count_reject(err.reason)
                 context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
-            try:
-                result = self.core.ingest(ep, msg.incarnation, msg.episode_index)
-            except Rejected as err:
-                context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
-            accepted += result == "accepted"
-            stale += result == "stale"
-            overflow += result == "overflow"
-        return pb.PushSummary(accepted=accepted, stale=stale, overflow=overflow)
+            for episode in batch.episodes:
+                self._push_one(episode, context, counts)
+        return pb.PushSummary(**counts)
+
+    def _push_one(self, data: bytes, context, counts: dict[str, int]) -> None:
+        """Check, decode and ingest one episode's bytes, counting its result in
+        ``counts``; a refusal is counted and ends the call (``context.abort`` raises)."""
+        if len(data) > self.max_episode_bytes:
+            self.core.count_reject("too_large")
+            context.abort(
+                grpc.StatusCode.RESOURCE_EXHAUSTED,
+                f"too_large: episode of {len(data)} bytes exceeds {self.max_episode_bytes}",
+            )
+        try:
+            msg = parse_episode(data)
+            ep = decode_episode(msg)
+        except WireError as err:
+            self.core.count_reject(err.reason)
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
+        try:
+            result = self.core.ingest(ep, msg.incarnation, msg.episode_index)
+        except Rejected as err:
+            context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
+        if result in counts:
+            counts[result] += 1
 
     def StreamWeights(self, request, context):
         """Yields serialised ``Weights`` (bytes): the current version, then each new one, and
@@ -188,6 +209,9 @@ def _handlers(servicer: LearnerServicer) -> grpc.GenericRpcHandler:
         {
             # no request deserializer: the servicer parses the bytes and counts a failure
             "PushEpisodes": grpc.stream_unary_rpc_method_handler(servicer.PushEpisodes, None, ser),
+            "PushEpisodeBatches": grpc.stream_unary_rpc_method_handler(
+                servicer.PushEpisodeBatches, None, ser
+            ),
             # identity serializer: the core already holds the bytes of each version
             "StreamWeights": grpc.unary_stream_rpc_method_handler(
                 servicer.StreamWeights, pb.WeightsRequest.FromString, lambda b: b
