@@ -43,7 +43,8 @@ def sweep(clients: list[int], batches: list[int], episodes: int, versions: int, 
     rows = []
     for n in clients:
         for i, batch in enumerate(batches):
-            with throughput.ingest_server(32, seed) as (address, path, core, publish):
+            calls = 2 * n + 16  # a push and a weights stream per client, and room
+            with throughput.ingest_server(32, seed, calls) as (address, path, core, publish):
                 per_stream = max(1, episodes // n)
                 print(f"[{time.strftime('%H:%M:%S')}] {n} clients, batch {batch} ...", flush=True)
                 r = ingest_client.run_clients(

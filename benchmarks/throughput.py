@@ -708,7 +708,7 @@ def measure_ingest(
 
 
 @contextlib.contextmanager
-def ingest_server(templates: int, seed: int):
+def ingest_server(templates: int, seed: int, max_calls: int = 1024):
     """An ``ingest_only`` learner served on 127.0.0.1 from this process, drained by its own
     ``train_forever`` thread, and a file of ``templates`` recorded USV episodes for
     ``benchmarks/ingest_client.py``: yields ``(address, templates_path, core, publish)``,
@@ -734,7 +734,7 @@ def ingest_server(templates: int, seed: int):
     stop = threading.Event()
     drain = threading.Thread(target=core.train_forever, args=(stop,), daemon=True)
     drain.start()
-    server, port = serve(core, TOKEN)
+    server, port = serve(core, TOKEN, max_workers=max_calls + 4)
 
     def publish() -> int:
         algo.version += 1

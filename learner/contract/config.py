@@ -182,6 +182,10 @@ class RuntimeConfig:
     tls_key: str = ""
     tls_ca: str = ""  # PEM the scene workers trust; empty: tls_cert itself (self-signed)
     max_episode_bytes: int = 32 * 1024 * 1024  # a bigger episode is refused (RESOURCE_EXHAUSTED)
+    # calls the learner serves at once (a thread each, made as needed): a scene worker holds
+    # two (its weights stream and its push stream), so 1024 serve 510 workers; a call
+    # beyond the limit is refused with RESOURCE_EXHAUSTED (the scene retries with backoff)
+    max_calls: int = 1024
     # the buffer holds this many rounds at most; pushes wait beyond it (backpressure): a
     # little over one round lets the workers fill the next round while an update runs
     buffer_rounds: float = 1.25
@@ -207,6 +211,8 @@ class RuntimeConfig:
         if bool(self.tls_cert) != bool(self.tls_key):
             raise ConfigError("runtime.tls_cert: TLS needs both tls_cert and tls_key")
         _positive("runtime.max_episode_bytes", self.max_episode_bytes)
+        if not 8 <= self.max_calls <= 65536:
+            raise ConfigError(f"runtime.max_calls: must be within [8, 65536], got {self.max_calls}")
         _positive("runtime.buffer_rounds", self.buffer_rounds)
         _non_negative("runtime.learner_gpus", self.learner_gpus)
         _non_negative("runtime.scene_cpus", self.scene_cpus)

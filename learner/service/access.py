@@ -1,7 +1,8 @@
 """Who may make which call of the learner service: the run's two tokens.
 
 - the scene token (``token`` in the run directory): the scene calls, ``PushEpisodes``,
-  ``PushEpisodeBatches`` and ``StreamWeights``, and ``GetStatus`` (a scene reads its next episode index there);
+  ``PushEpisodeBatches`` and ``StreamWeights``, and ``GetStatus`` (a scene reads its next
+  episode index there);
 - the operator token (``operator_token``, beside it): every call, the control calls
   (``OPERATOR_METHODS``) included; ``mpo status``, ``mpo scale`` and ``mpo checkpoint``
   send it. A server given no operator token refuses the control calls to everyone;

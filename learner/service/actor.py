@@ -53,6 +53,7 @@ class LearnerActor:
             rt.max_episode_bytes,
             rt.tls_cert,
             rt.tls_key,
+            max_workers=rt.max_calls + 4,
             operator_token=operator_token,
         )
         self._stop = threading.Event()

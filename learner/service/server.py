@@ -257,12 +257,14 @@ def serve(
     max_episode_bytes: int = 32 << 20,
     tls_cert: str = "",
     tls_key: str = "",
-    max_workers: int = 128,
+    max_workers: int = 1028,
     on_scale=None,
     operator_token: str = "",
 ) -> tuple[LearnerServer, int]:
     """Start the gRPC server; returns it and the bound port. ``token`` is the scene token,
-    ``operator_token`` the one of the control calls (none: nobody may make them)."""
+    ``operator_token`` the one of the control calls (none: nobody may make them);
+    ``max_workers`` threads (made as calls need them) serve at most ``max_workers - 4``
+    calls at once (``runtime.max_calls`` + 4 in a run)."""
     access = Access(token, operator_token, core)
     servicer = LearnerServicer(core, max_episode_bytes, on_scale)
     options = [
