@@ -49,6 +49,7 @@ and critics of the ``PPOConfig`` defaults: 3 x 128 now, 3 x 256 when the committ
     python benchmarks/throughput.py --skip train --out /tmp/throughput.json
     python benchmarks/throughput.py --only update --device cuda --update-repeats 3
     python benchmarks/throughput.py --only ingest --ingest-procs 2 --ingest-batch 32
+    python benchmarks/throughput.py --env soccer --only tight,train,update --out soccer.json
 
 Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
 workers of one CPU each (``runtime.scene_cpus``) can be scheduled on a smaller machine; the
@@ -106,7 +107,8 @@ LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 # -- helpers ------------------------------------------------------------------
 def usv_cfg(**over: Any) -> TrainConfig:
-    """The USV run with the defaults, no evaluation, and ``over`` merged in."""
+    """The run of ``ENV`` (``--env``, USV by default) with the defaults, no evaluation, and
+    ``over`` merged in."""
     return TrainConfig.from_dict(merge({"env": ENV, "eval_episodes": 0}, over))
 
 
@@ -153,7 +155,11 @@ def measure_tight(seconds: float, seed: int) -> dict[str, Any]:
     actions = {}
     for agent in env.possible_agents:
         space = env.action_space(agent)
-        actions[agent] = rng.uniform(space.low, space.high, (n, *space.shape)).astype(space.dtype)
+        if hasattr(space, "n"):  # Discrete (soccer)
+            actions[agent] = rng.integers(0, space.n, n)
+        else:
+            actions[agent] = rng.uniform(space.low, space.high, (n, *space.shape))
+            actions[agent] = actions[agent].astype(space.dtype)
     obs, _ = env.reset(seed=seed)
     env_seconds = min(5.0, max(seconds / 4, 1.0))
     env_steps = 0
@@ -166,6 +172,7 @@ def measure_tight(seconds: float, seed: int) -> dict[str, Any]:
             if not env.agents:
                 env.reset()
     env_rate = env_steps / (time.perf_counter() - start)
+    split = _physics_and_rays(env, seed)
 
     # one act call per policy per step: batch 1
     obs, _ = env.reset(seed=seed)
@@ -192,7 +199,30 @@ def measure_tight(seconds: float, seed: int) -> dict[str, Any]:
         "act_us_per_call": act_us,
         # what remains: building the action dicts, recording, the arrays at the episode end
         "runner_overhead_us_per_step": step_us - 1e6 / env_rate - sum(act_us.values()),
+        **split,
     }
+
+
+def _physics_and_rays(env, seed: int, calls: int = 2_000) -> dict[str, float]:
+    """For a scene with ray sensors (soccer): microseconds of one decision step's physics
+    (``mj_step`` of ``frame_skip`` steps) and of its observation (the rays), apart."""
+    sensor = getattr(env, "_sensor", None)
+    if sensor is None:
+        return {}
+    import mujoco
+
+    env.reset(seed=seed)
+    m, d, skip = env.model, env.data, env.config.frame_skip
+    start = time.perf_counter()
+    for _ in range(calls):
+        mujoco.mj_step(m, d, nstep=skip)
+        mujoco.mj_kinematics(m, d)
+    physics = time.perf_counter() - start
+    start = time.perf_counter()
+    for _ in range(calls):
+        sensor.observe(d)
+    rays = time.perf_counter() - start
+    return {"physics_us_per_step": 1e6 * physics / calls, "rays_us_per_step": 1e6 * rays / calls}
 
 
 # -- 2, 3. the distributed job --------------------------------------------------
@@ -409,7 +439,8 @@ def measure_train(scenes: int, seconds: float, seed: int) -> dict[str, Any]:
 # -- 4. learner update vs bare torch -------------------------------------------------
 def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOConfig) -> None:
     """PPO epochs in the simplest form: clipped surrogate, value loss, entropy, clip, step.
-    Diagonal Gaussian actor with state-independent log-std (the USV actions are Box)."""
+    Diagonal Gaussian actor with state-independent log-std (Box actions, USV) or a
+    categorical over logits (Discrete, soccer)."""
     n = int(batch["obs"].shape[0])
     mb = min(cfg.minibatch_size, n)
     eps = cfg.eps()
@@ -421,14 +452,19 @@ def bare_train(actor, critic, optim, batch: dict[str, torch.Tensor], cfg: PPOCon
             adv = batch["advantages"][idx]
             if cfg.norm_adv and mb > 1:
                 adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-            mean = actor.net(batch["obs"][idx])
-            log_std = actor.log_std.clamp(-5.0, 2.0)
-            z = (batch["actions"][idx] - mean) / log_std.exp()
-            logp = (-0.5 * z * z - log_std - LOG_SQRT_2PI).sum(-1)
+            out = actor.net(batch["obs"][idx])
+            if actor.discrete:  # categorical over logits (soccer)
+                logp_all = torch.log_softmax(out, -1)
+                logp = logp_all.gather(-1, batch["actions"][idx].long().unsqueeze(-1))[:, 0]
+                entropy = -(logp_all.exp() * logp_all).sum(-1).mean()
+            else:  # diagonal Gaussian, state-independent log-std (USV)
+                log_std = actor.log_std.clamp(-5.0, 2.0)
+                z = (batch["actions"][idx] - out) / log_std.exp()
+                logp = (-0.5 * z * z - log_std - LOG_SQRT_2PI).sum(-1)
+                entropy = (0.5 + LOG_SQRT_2PI + log_std).sum()
             ratio = (logp - batch["logp"][idx].sum(-1)).exp()
             pg_loss = -torch.min(ratio * adv, ratio.clamp(1 - eps, 1 + eps) * adv).mean()
             v_loss = 0.5 * (critic(batch["critic_obs"][idx]) - batch["returns"][idx]).pow(2).mean()
-            entropy = (0.5 + LOG_SQRT_2PI + log_std).sum()
             loss = pg_loss + cfg.vf_coef * v_loss - cfg.ent_coef * entropy
             optim.zero_grad(set_to_none=True)
             loss.backward()
@@ -803,6 +839,9 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
         for pid, us in tight["act_us_per_call"].items():
             row(f"  NumpyActor.act, {pid}", us, "us/call", fmt=".1f")
         row("  runner overhead", tight["runner_overhead_us_per_step"], "us/step", fmt=".1f")
+        if "physics_us_per_step" in tight:  # a scene with rays: its step apart
+            row("  env step: physics", tight["physics_us_per_step"], "us/step", fmt=".1f")
+            row("  env step: rays (observation)", tight["rays_us_per_step"], "us/step", fmt=".1f")
     for r in results.get("system", []):
         m = r.get("scenes")
         if "error" in r:
@@ -932,6 +971,7 @@ def _guard(name: str, fn, *args) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", choices=("usv", "soccer"), default="usv", help="the scene")
     parser.add_argument("--only", default=",".join(MEASUREMENTS), help="comma-separated subset")
     parser.add_argument("--skip", default="", help="comma-separated measurements to leave out")
     parser.add_argument("--seconds", type=float, default=20.0, help="tight loop, system, train")
@@ -951,8 +991,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ingest-batch", type=int, default=1, help="ingest: episodes/message")
     parser.add_argument("--ray-cpus", type=int, default=None, help="default max(4, M)")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.add_argument(
+        "--out", type=Path, default=None, help="JSON (results/throughput[_soccer].json)"
+    )
     args = parser.parse_args(argv)
+    global ENV
+    ENV = args.env
+    if args.out is None:
+        suffix = "" if ENV == "usv" else f"_{ENV}"
+        args.out = DEFAULT_OUT.with_name(f"throughput{suffix}.json")
     chosen = [m.strip() for m in args.only.split(",") if m.strip()]
     skipped = {m.strip() for m in args.skip.split(",") if m.strip()}
     unknown = (set(chosen) | skipped) - set(MEASUREMENTS)
