@@ -8,7 +8,8 @@ For each number N of ``--clients`` and each ``--batch`` size: an ``ingest_only``
 served from this process (``throughput.ingest_server``) and N client processes of
 ``benchmarks/ingest_client.py`` (grpc and the protos only, one stream each, replaying
 recorded USV episodes, every message serialised before the clock starts) pushing
-``--episodes`` episodes in all, as fast as the learner takes them: accepted env steps/s.
+``--episodes`` episodes in all, as fast as the learner takes them: the env steps/s the
+learner accepted (its buffer sized to hold them all: the clients ask for no credits).
 Then, at the first batch size, the weights fan-out: each client holds a weights stream and
 ``--versions`` versions are published 0.25 s apart: the time until every stream had each.
 Once, the learner's update: ``throughput.measure_update`` on one recorded round (one torch
@@ -44,14 +45,19 @@ def sweep(clients: list[int], batches: list[int], episodes: int, versions: int, 
     for n in clients:
         for i, batch in enumerate(batches):
             calls = 2 * n + 16  # a push and a weights stream per client, and room
-            with throughput.ingest_server(32, seed, calls) as (address, path, core, publish):
+            # a buffer that holds every episode (no credits asked: a full one would refuse)
+            rounds = 2.0 * episodes * 200 / throughput.TrainConfig().steps_per_round + 2.0
+            server = throughput.ingest_server(32, seed, calls, rounds)
+            with server as (address, path, core, publish):
                 per_stream = max(1, episodes // n)
                 print(f"[{time.strftime('%H:%M:%S')}] {n} clients, batch {batch} ...", flush=True)
                 r = ingest_client.run_clients(
                     address, throughput.TOKEN, path, n, n, per_stream, batch,
                     publish=publish if i == 0 else None, versions=versions,
                 )  # fmt: skip
-                r["learner_received"] = core.status()["episodes_received"]
+                status = core.status()
+                r["learner_received"] = status["episodes_received"]
+                r["accepted_env_steps_per_s"] = status["env_steps"] / r["seconds"]
             rows.append(r)
     return rows
 
@@ -67,7 +73,12 @@ def plot(rows, update_rate: float, worker_rate: float, path: Path) -> None:
     for batch in sorted({r["batch"] for r in rows}):
         pts = [r for r in rows if r["batch"] == batch]
         label = f"ingest, {batch} episode{'s' if batch > 1 else ''} per message"
-        left.plot([r["procs"] for r in pts], [r["env_steps_per_s"] for r in pts], "o-", label=label)
+        left.plot(
+            [r["procs"] for r in pts],
+            [r["accepted_env_steps_per_s"] for r in pts],
+            "o-",
+            label=label,
+        )
     ns = sorted({r["procs"] for r in rows})
     left.plot(ns, [n * worker_rate for n in ns], "k:", label="N scene workers would make")
     left.axhline(update_rate, color="tab:red", ls="--", label="the learner's update trains")
@@ -126,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         b = r.get("broadcast") or {}
         fan = b.get("median_to_all_ms")
         print(
-            f"{r['procs']:>8} {r['batch']:>6} {r['env_steps_per_s']:>12,.0f} "
+            f"{r['procs']:>8} {r['batch']:>6} {r['accepted_env_steps_per_s']:>12,.0f} "
             f"{r['episodes_per_s']:>11,.0f} {r['mb_per_s']:>7.1f} "
             f"{'-' if fan is None else f'{fan:.1f}':>12}"
         )

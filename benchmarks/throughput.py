@@ -744,7 +744,7 @@ def measure_ingest(
 
 
 @contextlib.contextmanager
-def ingest_server(templates: int, seed: int, max_calls: int = 1024):
+def ingest_server(templates: int, seed: int, max_calls: int = 1024, buffer_rounds: float = 1.25):
     """An ``ingest_only`` learner served on 127.0.0.1 from this process, drained by its own
     ``train_forever`` thread, and a file of ``templates`` recorded USV episodes for
     ``benchmarks/ingest_client.py``: yields ``(address, templates_path, core, publish)``,
@@ -753,7 +753,8 @@ def ingest_server(templates: int, seed: int, max_calls: int = 1024):
 
     from learner.service.server import serve
 
-    cfg = usv_cfg(seed=seed, steps=10**12, checkpoint_every=10**6, runtime={"ingest_only": True})
+    runtime = {"ingest_only": True, "buffer_rounds": buffer_rounds}
+    cfg = usv_cfg(seed=seed, steps=10**12, checkpoint_every=10**6, runtime=runtime)
     problem = build_problem(cfg)
     algo = make_algorithm(cfg, problem.specs, problem.mapping)
     runner = SceneRunner(envs.make(ENV), problem.mapping, 0, seed, worker_id="scene-0")
@@ -792,10 +793,14 @@ def _ingest_procs(
 ) -> dict[str, Any]:
     import ingest_client
 
-    with ingest_server(templates, seed) as (address, path, core, _):
+    # a buffer that holds every episode sent: the clients ask for no credits, and an
+    # episode that found the buffer full would be refused (overflow), not ingested
+    rounds = 2.0 * episodes * 200 / TrainConfig().steps_per_round + 2.0
+    with ingest_server(templates, seed, buffer_rounds=rounds) as (address, path, core, _):
         per_stream = max(1, episodes // streams)
         result = ingest_client.run_clients(address, TOKEN, path, streams, procs, per_stream, batch)
         status = core.status()
+    result["accepted_env_steps_per_s"] = status["env_steps"] / result["seconds"]
     return {
         **result,
         "templates": templates,
@@ -938,11 +943,11 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
         )
         row(name, g["episodes_per_s"], "episodes/s")
         row(
-            "  env steps",
-            g["env_steps_per_s"],
+            "  env steps accepted",
+            g["accepted_env_steps_per_s"],
             "steps/s",
             f">= {INGEST_TARGET:,.0f}",
-            _judge(g["env_steps_per_s"], INGEST_TARGET),
+            _judge(g["accepted_env_steps_per_s"], INGEST_TARGET),
         )
         row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
     return rows
