@@ -7,20 +7,8 @@ import pytest
 from learner.contract.client import LearnerClient
 from learner.contract.wire import decode_weights, encode_episode, to_tensor
 from learner.service.server import serve
+from tests.learner.service.conftest import TOKEN
 from tests.support.helpers import counts_add_up, toy_core, toy_episodes
-
-TOKEN = "test-token"
-
-
-@pytest.fixture
-def service(tmp_path):
-    core = toy_core(tmp_path, runtime={"max_episode_bytes": 200_000, "buffer_rounds": 20.0})
-    server, port = serve(core, TOKEN, "127.0.0.1", 0, max_episode_bytes=200_000)
-    client = LearnerClient(f"127.0.0.1:{port}", TOKEN)
-    yield core, client, port
-    client.close()
-    core.stop()
-    server.stop(grace=0)
 
 
 def _buffer(core):
