@@ -49,7 +49,8 @@ if [ "$DRY" = 1 ]; then
   EVAL_EPISODES=${DEVICE_CHECK_EVAL_EPISODES:-10}
   RUN_LIMIT=${DEVICE_CHECK_RUN_LIMIT:-60}
   ROUND_STEPS=1024   # env steps per update (TrainConfig.steps_per_round; default 4096)
-  EVAL_EVERY=2       # updates between the evaluations during training
+  EVAL_EVERY=1       # updates between the evaluations during training (a run is 6 updates:
+  #                  at 2, a CI run once had none land before the end; each needs the next update)
   EVAL_EVERY_EPISODES=10
   UPDATE_ARGS=(--round-steps 1024 --update-repeats 2)
   RUN_OVERHEAD=120  # seconds a run needs beside training: Ray's start, three evaluations, exit
