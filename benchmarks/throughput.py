@@ -677,63 +677,43 @@ def measure_ingest(
         return _ingest_procs(episodes, streams, templates, seed, procs, batch)
     if batch != 1:
         raise ValueError("ingest: --ingest-batch needs --ingest-procs > 0")
+    import ingest_client
+
     from learner.contract.client import LearnerClient
-    from learner.service.server import serve
     from protos import mpo_pb2 as pb
 
-    cfg = usv_cfg(seed=seed, steps=10**12, checkpoint_every=10**6, runtime={"ingest_only": True})
-    problem = build_problem(cfg)
-    algo = make_algorithm(cfg, problem.specs, problem.mapping)
-    recorded = []
-    runner = SceneRunner(envs.make(ENV), problem.mapping, 0, seed, worker_id="scene-0")
-    runner.set_weights(algo.actor_weights(), 0)
-    for _ in range(templates):
-        recorded.append(runner.run_episode())
-    bases = [encode_episode(ep) for ep in recorded]
-    steps_of = [ep.num_steps for ep in recorded]
-    messages: list[list[pb.Episode]] = [[] for _ in range(streams)]
-    total_steps = total_bytes = 0
-    for i in range(episodes):
-        s, k = i % streams, i % templates
-        m = pb.Episode()
-        m.CopyFrom(bases[k])
-        m.worker_id = f"bench-{s}"
-        m.incarnation = f"bench-{s}"
-        m.episode_index = i // streams
-        messages[s].append(m)
-        total_steps += steps_of[k]
-        total_bytes += m.ByteSize()
-    tmp = Path(tempfile.mkdtemp(prefix="mpo-throughput-"))
-    core = LearnerCore(cfg, algo, problem, RunDir(tmp, tensorboard=False))
-    stop = threading.Event()
-    drain = threading.Thread(target=core.train_forever, args=(stop,), daemon=True)
-    drain.start()
-    server, port = serve(core, TOKEN)
-    clients = [LearnerClient(f"127.0.0.1:{port}", TOKEN) for _ in range(streams)]
-    try:
-        start = time.perf_counter()
-        futures = [c.push_future(msgs) for c, msgs in zip(clients, messages, strict=True)]
-        replies = [f.result() for f in futures]
-        elapsed = time.perf_counter() - start
-        status = core.status()
-    finally:
-        for c in clients:
-            c.close()
-        stop.set()
-        core.stop()
-        drain.join(timeout=10)
-        server.stop(grace=0)
-        shutil.rmtree(tmp, ignore_errors=True)
+    per_stream = max(1, episodes // streams)
+    with ingest_server(templates, seed) as (address, path, core, _):
+        recorded, steps_of = ingest_client.read_templates(path)
+        messages, total_steps, total_bytes = [], 0, 0
+        for s in range(streams):
+            data, n_steps, n_bytes = ingest_client.stream_messages(
+                recorded, steps_of, s, per_stream, 1
+            )
+            messages.append([pb.Episode.FromString(d) for d in data])  # the stub serialises
+            total_steps += n_steps
+            total_bytes += n_bytes
+        clients = [LearnerClient(address, TOKEN) for _ in range(streams)]
+        try:
+            start = time.perf_counter()
+            futures = [c.push_future(msgs) for c, msgs in zip(clients, messages, strict=True)]
+            replies = [f.result() for f in futures]
+            elapsed = time.perf_counter() - start
+            status = core.status()
+        finally:
+            for c in clients:
+                c.close()
+    n = per_stream * streams
     return {
-        "episodes": episodes,
+        "episodes": n,
         "streams": streams,
         "templates": templates,
         "how": "templates re-sent with distinct worker_id/episode_index, version 0",
         "env_steps": total_steps,
         "bytes": total_bytes,
-        "mean_episode_bytes": total_bytes / episodes,
+        "mean_episode_bytes": total_bytes / n,
         "seconds": elapsed,
-        "episodes_per_s": episodes / elapsed,
+        "episodes_per_s": n / elapsed,
         "env_steps_per_s": total_steps / elapsed,
         "mb_per_s": total_bytes / 1e6 / elapsed,
         "accepted": sum(r.accepted for r in replies),
