@@ -137,6 +137,12 @@ def main(argv: list[str] | None = None) -> int:
         "bars": {},
         "curve": eval_curve(rows),
     }
+    warm = args.run / "imitation.json"  # the warm start: its play and cloning are in the time
+    if warm.exists():
+        w = json.loads(warm.read_text())
+        result["imitation"] = {
+            k.split("/", 1)[1]: v for k, v in w.items() if k.startswith("imitation/")
+        }
     print(f"{'bar':<36}{'learned':>9}  {'95 % CI':<16}{'scripted':>9}  met  first crossed")
     player_bars = (
         ("blue_striker", "learned_striker", "scores (others scripted)"),
@@ -173,6 +179,12 @@ def main(argv: list[str] | None = None) -> int:
         f"{'yes' if team['ci95'][0] > 0 else 'no ':<4} {_when(crossed)}"
     )
     print(f"{summary['env_steps']:,} env steps, {summary['wall_seconds'] / 60:.1f} min training")
+    if "imitation" in result:
+        w = result["imitation"]
+        print(
+            f"of which the imitation warm start: {w['seconds']:.0f} s, {w['env_steps']:,.0f} env "
+            f"steps of {w['episodes']:.0f} scripted episodes (not in the env steps above)"
+        )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
     print(f"written: {args.out}")

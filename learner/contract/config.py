@@ -144,6 +144,24 @@ class LeagueConfig:
 
 
 @dataclass
+class ImitationConfig:
+    """A warm start: before the first update, every policy behaviour-clones the env's
+    scripted players (``learner/algo/imitation.py``; ML-Agents' behavioral_cloning, the
+    pretraining of DAPG). Not in the paper. On mpo and ippo, for envs with scripted players."""
+
+    episodes: int = 0  # demonstration episodes, every agent scripted (0: no warm start)
+    epochs: int = 10  # passes over the demonstrations
+    minibatch_size: int = 512
+    lr: float = 1e-3  # Adam learning rate of the cloning (its own optimiser)
+    value: bool = True  # the critics too, on the demonstrations' discounted returns
+
+    def check(self) -> None:
+        _non_negative("imitation.episodes", self.episodes)
+        for name in ("epochs", "minibatch_size", "lr"):
+            _positive(f"imitation.{name}", getattr(self, name))
+
+
+@dataclass
 class MADDPGConfig:
     """The MADDPG baseline (Lowe et al. 2017), as the paper compares against."""
 
@@ -262,6 +280,7 @@ class TrainConfig:
     selector: SelectorConfig = field(default_factory=SelectorConfig)
     league: LeagueConfig = field(default_factory=LeagueConfig)
     maddpg: MADDPGConfig = field(default_factory=MADDPGConfig)
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)
 
     def check(self) -> None:
@@ -307,6 +326,12 @@ class TrainConfig:
                 "on-policy algorithm (mpo, ippo)"
             )
         self.maddpg.check()
+        self.imitation.check()
+        if self.imitation.episodes > 0 and (self.algo == "maddpg" or ":" in self.env):
+            raise ConfigError(
+                "imitation.episodes: needs an env with scripted players and an on-policy "
+                "algorithm (mpo, ippo)"
+            )
         self.runtime.check()
 
     @classmethod

@@ -50,7 +50,10 @@ class LearnerCore:
         run: RunDir,
         metrics: MetricsSink | None = None,
         state: dict[str, Any] | None = None,
+        elapsed: float = 0.0,
     ):
+        """``elapsed``: seconds of the run before this core (the ``imitation`` warm start),
+        counted in its wall-clock and its time limit."""
         self.cfg = cfg
         self.algo = algo
         self.problem = problem
@@ -81,7 +84,7 @@ class LearnerCore:
         self.removed: list[dict[str, Any]] = []  # workers scaled away, in order
         self.failed_workers: dict[str, dict[str, Any]] = {}  # given up on: error, restarts
         self._started = time.monotonic()
-        self._wall_before = 0.0
+        self._wall_before = self.wall = float(elapsed)
         self.schedule = TrainSchedule.new(cfg.steps, cfg.time_limit)
         self.league = make_league(cfg, problem.mapping)  # None: newest against newest
         self._eval_row: dict[str, Any] = {}  # the driver's evaluation, for the next row

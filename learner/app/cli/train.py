@@ -13,6 +13,7 @@ import yaml
 
 from learner.app.cli.types import non_negative_float, non_negative_int, positive_int
 from learner.contract.config import ALGOS, ConfigError, TrainConfig, merge
+from learner.contract.tuned import with_tuned
 
 
 def add_parser(sub) -> None:
@@ -71,6 +72,12 @@ def add_parser(sub) -> None:
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument(
+        "--no-tuned",
+        action="store_true",
+        help="TrainConfig's defaults alone, without the env's tuned settings "
+        "(learner/contract/tuned.py; soccer has some)",
+    )
+    train.add_argument(
         "--autoscale",
         metavar="MIN:MAX",
         help="distributed: scene workers follow the cluster's free CPUs, between MIN and MAX "
@@ -113,6 +120,12 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
             raise ConfigError("--learner-gpus: the serial mode has no learner actor; use --device")
         data = merge(data, {"runtime": {"learner_gpus": args.learner_gpus}})
     data = _autoscale(args, data)
+    applied: dict[str, Any] = {}
+    if args.resume is None:  # a resumed run's config.yaml holds every setting already
+        if getattr(args, "no_tuned", False):
+            data["tuned"] = False
+        data, applied = with_tuned(data)
+    args.tuned_applied = applied
     if "scenes" not in data and not args.serial:
         data["scenes"] = os.cpu_count() or 1
     return TrainConfig.from_dict(data).with_algo_defaults()
@@ -136,6 +149,17 @@ def _autoscale(args: argparse.Namespace, data: dict[str, Any]) -> dict[str, Any]
     if isinstance(scenes, int) and not lo <= scenes <= hi:
         raise ConfigError(f"--scenes: {scenes} is outside --autoscale {lo}:{hi}")
     return data
+
+
+def _flat(settings: dict[str, Any], prefix: str = "") -> str:
+    """``a.b=1, c=2`` of nested settings."""
+    parts = []
+    for key, value in settings.items():
+        if isinstance(value, dict):
+            parts.append(_flat(value, f"{prefix}{key}."))
+        else:
+            parts.append(f"{prefix}{key}={value}")
+    return ", ".join(parts)
 
 
 def default_out(cfg: TrainConfig) -> Path:
@@ -162,6 +186,8 @@ def check_device(device: str, serial: bool) -> None:
 def cmd_train(args: argparse.Namespace) -> int:
     check_device(args.device, args.serial)
     cfg = load_config(args)
+    if args.tuned_applied:
+        print(f"{cfg.env}: tuned settings (--no-tuned: none): {_flat(args.tuned_applied)}")
     out = args.resume or args.out or default_out(cfg)
     if args.resume is None and (out / "checkpoints" / "latest.pt").exists():
         raise ConfigError(f"--out: {out} already holds a run; use --resume {out} or another --out")

@@ -1,0 +1,86 @@
+"""Settings tuned per env, the way ML-Agents ships a trainer config with each example env:
+``mpo train --env soccer`` starts from these, under ``--config`` and the flags (which win,
+key by key, ``env_config`` included), over ``TrainConfig``'s defaults. The CLI says which it
+applied; the run's ``config.yaml`` holds the result. ``mpo train --no-tuned``, ``tuned: false``
+in a config, or the absence of an entry here means ``TrainConfig``'s defaults alone.
+
+What each setting buys was measured on this repository's benchmarks; docs/results.md has the
+numbers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+ON_POLICY = ("mpo", "ippo")
+
+TUNED: dict[str, dict[str, Any]] = {
+    "soccer": {
+        # the periodic evaluation (6 matches of eval_every_episodes episodes of up to 1000
+        # steps, in the driver) took as long as the training between two of them at
+        # eval_every 20 and 50 episodes
+        "eval_every": 100,
+        "eval_every_episodes": 40,
+    },
+}
+# only where the algorithm is on-policy (mpo, ippo): maddpg has neither
+TUNED_ON_POLICY: dict[str, dict[str, Any]] = {
+    # soccer, measured serially over 15 min (1.1M env steps; 200 episodes per match, the
+    # scripted players 15.5 % / 79.5 % / -0.05): from random weights no striker had scored
+    # against the scripted players in training; cloned from 100 scripted episodes and
+    # trained with a third of the games against them: striker 11.5 %, goalie clean sheets
+    # 84.5 %, team goal difference +0.04 per episode
+    "soccer": {
+        "imitation": {"episodes": 100, "epochs": 5},
+        "league": {"scripted_ratio": 0.3},
+    },
+}
+
+
+def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def tuned_defaults(env: str, algo: str) -> dict[str, Any]:
+    """The tuned settings of ``env`` for ``algo`` ({} where there are none)."""
+    out = dict(TUNED.get(env, {}))
+    if algo in ON_POLICY:
+        out = _merge(out, TUNED_ON_POLICY.get(env, {}))
+    return out
+
+
+def with_tuned(data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``data`` (a config's settings) over its env's tuned settings; returns the merged
+    settings and the tuned ones that take effect (those ``data`` does not set).
+    ``data["tuned"] = False`` turns them off (the key is removed either way)."""
+    data = dict(data)
+    if not data.pop("tuned", True):
+        return data, {}
+    tuned = tuned_defaults(str(data.get("env", "usv")), str(data.get("algo", "mpo")))
+    league = data.get("league") if isinstance(data.get("league"), dict) else {}
+    if data.get("scripted_opponents") or league.get("enabled") is False:
+        # the league's scripted share would clash with the user's choice: theirs wins
+        tuned = {**tuned, "league": {k: v for k, v in tuned.get("league", {}).items()
+                                     if k != "scripted_ratio"}}  # fmt: skip
+        if not tuned["league"]:
+            del tuned["league"]
+    return _merge(tuned, data), _not_set(tuned, data)
+
+
+def _not_set(tuned: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
+    """The tuned settings ``data`` does not set itself (those that take effect)."""
+    out = {}
+    for key, value in tuned.items():
+        if isinstance(value, dict) and isinstance(data.get(key), dict):
+            rest = _not_set(value, data[key])
+            if rest:
+                out[key] = rest
+        elif key not in data:
+            out[key] = value
+    return out
