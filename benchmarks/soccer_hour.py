@@ -44,6 +44,7 @@ from learner.eval.matchup import Side, goal_difference, load_side
 from learner.eval.parallel import Match, play_matches
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "soccer_hour.json"
+DEFAULT_FIGURE = Path(__file__).resolve().parent.parent / "docs" / "soccer_hour_curve.png"
 BLUE = ("blue_goalie", "blue_striker")
 RED = ("red_goalie", "red_striker")
 
@@ -85,6 +86,46 @@ def final_matches(run: Path, episodes: int, seed: int, workers: int | None) -> d
     return out
 
 
+def draw(result: dict, path: Path) -> None:
+    """The evaluations during training (blue striker and goalie success, blue team goal
+    difference, ``eval_every_episodes`` each) against the scripted players' final rates."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curve = result["curve"]
+    minutes = [p["time"] / 60 for p in curve]
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    panels = (
+        ("blue_striker", "success_rate", "blue striker scores (%)", 100),
+        ("blue_goalie", "success_rate", "blue goalie clean sheets (%)", 100),
+        ("blue_team", "goal_difference", "blue team goals - conceded", 1),
+    )
+    for ax, (bar, key, title, scale) in zip(axes, panels, strict=True):
+        name = "team_blue" if bar == "blue_team" else bar
+        y = [scale * p[f"eval/{name}/{key}"] for p in curve]
+        lo = [scale * p[f"eval/{name}/ci95_low"] for p in curve]
+        hi = [scale * p[f"eval/{name}/ci95_high"] for p in curve]
+        ax.fill_between(minutes, lo, hi, alpha=0.2, label="95 % interval")
+        ax.plot(minutes, y, marker="o", ms=3, label="learned (during training)")
+        b = result["bars"][bar]
+        ax.axhline(scale * b["scripted"], color="grey", ls="--", label="scripted (final, 1000 ep.)")
+        ax.plot([result["train_seconds"] / 60], [scale * b["learned"]], "k*", ms=10,
+                label="learned (final, 1000 ep.)")  # fmt: skip
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("wall-clock minutes")
+    axes[0].legend(fontsize=7, loc="lower right")
+    n = curve[0]["eval/weights_version"] if curve else 0
+    fig.suptitle(
+        f"mpo train --env soccer, seed {result.get('seed', 0)}: evaluations every {n} updates "
+        f"during training, against the scripted players", fontsize=10
+    )  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=55.0, help="training time limit")
@@ -98,7 +139,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--skip-train", action="store_true", help="evaluate --run as it is (no training)"
     )
+    parser.add_argument("--figure", type=Path, default=DEFAULT_FIGURE, help="the curves (PNG)")
+    parser.add_argument(
+        "--redraw", action="store_true", help="only draw --figure again from the --out JSON"
+    )
     args = parser.parse_args(argv)
+    if args.redraw:
+        draw(json.loads(args.out.read_text()), args.figure)
+        print(f"written: {args.figure}")
+        return 0
 
     config = yaml.safe_load(args.config.read_text()) if args.config else {}
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
@@ -127,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": " ".join(cmd[1:]).replace(f.name, "config.yaml"),
         "config": config,
         "env_version": envs.make("soccer").metadata.get("version"),
+        "seed": args.seed,
         "wall_seconds_total": time.monotonic() - start,
         "wall_seconds_train_command": train_total,
         "train_seconds": summary["wall_seconds"],
@@ -187,7 +237,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2))
-    print(f"written: {args.out}")
+    draw(result, args.figure)
+    print(f"written: {args.out}, {args.figure}")
     return 0
 
 

@@ -9,5 +9,7 @@ scenes: [2]
 seeds: [0, 1, 2]
 steps: 400000
 per_scene: false
-train: {}
+# the methods as the paper ran them: without soccer's tuned warm start and scripted
+# games (learner/contract/tuned.py), which maddpg could not have
+train: {tuned: false}
 crossplay: true       # blue striker of each method against the red goalie of each method

@@ -8,5 +8,7 @@ seeds: [0, 1, 2]
 steps: 100000
 per_scene: true
 steps_per_round: 1024
-train: {}
+# the methods as the paper ran them: without soccer's tuned warm start and scripted
+# games (learner/contract/tuned.py), which maddpg could not have
+train: {tuned: false}
 crossplay: false

@@ -11,7 +11,9 @@ Per policy, over every demonstrated trajectory of an agent that policy plays
   with 0, which only the last ~1 / (1 - gamma) steps before a cut feel).
 
 ``epochs`` passes of shuffled minibatches with an Adam of its own (the PPO optimisers start
-fresh afterwards). The weights ``version`` does not change.
+fresh afterwards). The weights ``version`` does not change. A Gaussian actor's log-std is
+fitted too, so it shrinks towards the demonstrations' spread (a scripted player's, none):
+PPO then explores less; soccer's actions are discrete.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ def demo_batches(algo, episodes: list[Episode]) -> dict[str, dict[str, torch.Ten
             _, ret = gae(traj.rewards, zeros, 0.0, True, algo.cfg.gamma, 1.0)
             p = parts.setdefault(pid, {C.OBS: [], C.CRITIC_OBS: [], C.ACTIONS: [], C.RETURNS: []})
             p[C.OBS].append(traj.obs)
-            p[C.CRITIC_OBS].append(algo._critic_input(ep, agent)[:-1])
+            p[C.CRITIC_OBS].append(algo.critic_input(ep, agent)[:-1])
             p[C.ACTIONS].append(traj.actions)
             p[C.RETURNS].append(ret)
     dev = algo.device

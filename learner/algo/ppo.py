@@ -104,7 +104,9 @@ class PPOAlgorithm:
                 stats[f"{pid}/selector/{key}"] = float(value)
         return batches, stats
 
-    def _critic_input(self, episode: Episode, agent: str) -> np.ndarray:
+    def critic_input(self, episode: Episode, agent: str) -> np.ndarray:
+        """The critic's input of ``agent`` over ``episode``, ``[T + 1, dim]``: central (own
+        and every other observation) or local, as ``ppo.critic`` says."""
         if self.cfg.critic == "central":
             return critic_obs(episode, agent)
         return local_obs(episode, agent)
@@ -116,7 +118,7 @@ class PPOAlgorithm:
         obs, cobs, acts, logp, adv, ret, val, borrowed = [], [], [], [], [], [], [], []
         for item in items:
             traj = item.trajectory
-            x = self._critic_input(item.episode, item.agent)
+            x = self.critic_input(item.episode, item.agent)
             v = critic(torch.as_tensor(x, device=self.device)).cpu().numpy()
             a, r = gae(
                 traj.rewards,

@@ -125,6 +125,7 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
         if getattr(args, "no_tuned", False):
             data["tuned"] = False
         data, applied = with_tuned(data)
+    data.pop("tuned", None)
     args.tuned_applied = applied
     if "scenes" not in data and not args.serial:
         data["scenes"] = os.cpu_count() or 1

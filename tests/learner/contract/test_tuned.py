@@ -70,6 +70,11 @@ def test_resume_takes_the_run_config_as_it_is(tmp_path):
     (run / "config.yaml").write_text("env: soccer\n")
     cfg, applied = _load("--resume", str(run))
     assert applied == {} and cfg.imitation.episodes == 0
+    # the paper experiments resume with their config file, which says tuned: false
+    extra = tmp_path / "c.yaml"
+    extra.write_text("tuned: false\n")
+    cfg, applied = _load("--resume", str(run), "--config", str(extra))
+    assert applied == {} and cfg.env == "soccer"
 
 
 @pytest.mark.parametrize("env", sorted(TUNED))
