@@ -354,12 +354,16 @@ class TrainConfig:
         return self
 
 
-def merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
-    """Nested dict update: ``override`` wins, sub-dicts merged key by key."""
+def merge(
+    base: dict[str, Any], override: dict[str, Any], env_config_by_key: bool = False
+) -> dict[str, Any]:
+    """Nested dict update: ``override`` wins, sub-dicts merged key by key; ``env_config``
+    replaced whole unless ``env_config_by_key``."""
     out = dict(base)
     for key, value in override.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict) and key != "env_config":
-            out[key] = merge(out[key], value)
+        deep = env_config_by_key or key != "env_config"
+        if isinstance(value, dict) and isinstance(out.get(key), dict) and deep:
+            out[key] = merge(out[key], value, env_config_by_key)
         else:
             out[key] = value
     return out

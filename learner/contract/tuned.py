@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from learner.contract.config import merge
+
 ON_POLICY = ("mpo", "ippo")
 
 TUNED: dict[str, dict[str, Any]] = {
@@ -37,21 +39,11 @@ TUNED_ON_POLICY: dict[str, dict[str, Any]] = {
 }
 
 
-def _merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def tuned_defaults(env: str, algo: str) -> dict[str, Any]:
     """The tuned settings of ``env`` for ``algo`` ({} where there are none)."""
     out = dict(TUNED.get(env, {}))
     if algo in ON_POLICY:
-        out = _merge(out, TUNED_ON_POLICY.get(env, {}))
+        out = merge(out, TUNED_ON_POLICY.get(env, {}), env_config_by_key=True)
     return out
 
 
@@ -70,7 +62,7 @@ def with_tuned(data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
                                      if k != "scripted_ratio"}}  # fmt: skip
         if not tuned["league"]:
             del tuned["league"]
-    return _merge(tuned, data), _not_set(tuned, data)
+    return merge(tuned, data, env_config_by_key=True), _not_set(tuned, data)
 
 
 def _not_set(tuned: dict[str, Any], data: dict[str, Any]) -> dict[str, Any]:
