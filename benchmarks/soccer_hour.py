@@ -116,10 +116,9 @@ def draw(result: dict, path: Path) -> None:
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("wall-clock minutes")
     axes[0].legend(fontsize=7, loc="lower right")
-    n = curve[0]["eval/weights_version"] if curve else 0
     fig.suptitle(
-        f"mpo train --env soccer, seed {result.get('seed', 0)}: evaluations every {n} updates "
-        f"during training, against the scripted players", fontsize=10
+        f"mpo train --env soccer, seed {result.get('seed', 0)}: evaluations during training, "
+        "against the scripted players", fontsize=10
     )  # fmt: skip
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -40,7 +40,12 @@ def test_skip_train_evaluates_a_run(tmp_path):
     out = tmp_path / "result.json"
     mod = _module()
     args = ["--skip-train", "--run", str(run), "--episodes", "30", "--workers", "1"]
-    assert mod.main([*args, "--out", str(out)]) == 0
+    figure = tmp_path / "curve.png"
+    assert mod.main([*args, "--out", str(out), "--figure", str(figure)]) == 0
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    figure.unlink()
+    assert mod.main(["--redraw", "--out", str(out), "--figure", str(figure)]) == 0
+    assert figure.stat().st_size > 10_000  # three panels of curves
     result = json.loads(out.read_text())
     matches = result["matches"]
     assert set(matches) == {"scripted", "learned_striker", "learned_goalie", "learned_team"}
