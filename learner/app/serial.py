@@ -32,7 +32,7 @@ from learner.contract.runner import SceneRunner, collect
 from learner.contract.stats import round_stats
 from learner.service.league_play import make_league
 from learner.service.rundir import RunDir
-from learner.service.warm_start import IMITATION_FILE, warm_start
+from learner.service.warm_start import warm_start
 
 
 class SerialTrainer:
@@ -74,9 +74,8 @@ class SerialTrainer:
             torch.set_num_threads(1)
             if cfg.imitation.episodes > 0:  # the untrained policies, before the clone
                 self.untrained = scripted_eval(cfg, self.problem, self.algo.actor_weights())
-            warm = warm_start(cfg, self.problem, self.algo)
+            warm = warm_start(cfg, self.problem, self.algo, self.run)
             if warm is not None:
-                self.run.write_json(IMITATION_FILE, warm)
                 self.wall = warm["imitation/seconds"]  # counted in the time limit
 
     # -- checkpoints ----------------------------------------------------------

@@ -16,7 +16,7 @@ from learner.contract.problem import build_problem
 from learner.service.core import LearnerCore
 from learner.service.rundir import RunDir
 from learner.service.server import serve
-from learner.service.warm_start import IMITATION_FILE, warm_start
+from learner.service.warm_start import warm_start
 
 
 class LearnerActor:
@@ -43,9 +43,7 @@ class LearnerActor:
             run.write_config(self.cfg.to_dict())
         from learner.service.ray_metrics import RayMetrics
 
-        warm = None if resume else warm_start(self.cfg, problem, algo)
-        if warm is not None:
-            run.write_json(IMITATION_FILE, warm)
+        warm = None if resume else warm_start(self.cfg, problem, algo, run)
         elapsed = warm["imitation/seconds"] if warm else 0.0
         self.core = LearnerCore(self.cfg, algo, problem, run, RayMetrics(), state, elapsed)
         self.core.place("learner", where())

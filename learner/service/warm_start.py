@@ -53,10 +53,11 @@ def demonstrations(cfg: TrainConfig, problem) -> list:
             r.env.close()
 
 
-def warm_start(cfg: TrainConfig, problem, algo) -> dict[str, Any] | None:
+def warm_start(cfg: TrainConfig, problem, algo, run=None) -> dict[str, Any] | None:
     """Clone the scripted players into ``algo`` when ``imitation.episodes`` > 0; the
     statistics (``"<policy>/imitation/<name>"``, ``imitation/env_steps``,
-    ``imitation/seconds``), or None when off."""
+    ``imitation/seconds``), also written to ``IMITATION_FILE`` of the ``RunDir`` ``run``;
+    None when off."""
     if cfg.imitation.episodes <= 0:
         return None
     t0 = time.monotonic()
@@ -69,4 +70,6 @@ def warm_start(cfg: TrainConfig, problem, algo) -> dict[str, Any] | None:
     stats["imitation/play_seconds"] = played
     stats["imitation/seconds"] = time.monotonic() - t0
     log.info("imitation warm start: %s", stats)
+    if run is not None:
+        run.write_json(IMITATION_FILE, stats)
     return stats
