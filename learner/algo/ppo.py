@@ -58,6 +58,9 @@ class PPOAlgorithm:
             params = [*actor.parameters(), *critic.parameters()]
             self.optims[pid] = torch.optim.Adam(params, lr=cfg.lr, eps=1e-5)
         self.kinds = {pid: spec.kind for pid, spec in specs.items()}
+        # trains a round's batches in place of the loops below: (batches, lr, ent_coef) ->
+        # statistics per policy (the learner's ranks, learner/service/ranks.py)
+        self.trainer = None
 
     # -- acting ---------------------------------------------------------------
     def actor_weights(self) -> dict[str, ActorWeights]:
@@ -72,7 +75,9 @@ class PPOAlgorithm:
         for pid in batches:
             for group in self.optims[pid].param_groups:
                 group["lr"] = lr
-        if self.cfg.fast_update:  # the same minibatches and math, the policies stacked
+        if self.trainer is not None:  # over several processes (data parallel)
+            trained = self.trainer(batches, lr, ent_coef)
+        elif self.cfg.fast_update:  # the same minibatches and math, the policies stacked
             trained = train_stacked(
                 batches, self.actors, self.critics, self.optims, self.cfg, self.rng, ent_coef
             )

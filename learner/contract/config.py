@@ -212,6 +212,10 @@ class RuntimeConfig:
     # buffer_full notice and episodes that find the buffer full are refused (overflow)
     credits: bool = True
     learner_gpus: float = 0.0  # GPUs of the learner actor (its torch device becomes cuda)
+    # processes the PPO update is spread over (learner/service/ranks.py, data parallel with
+    # torch.distributed): the learner actor and learner_ranks - 1 helper actors, each with
+    # learner_gpus GPUs; 1: the update in the learner actor alone
+    learner_ranks: int = 1
     scene_cpus: float = 1.0  # CPUs reserved per scene worker actor
     worker_max_restarts: int = 10  # Ray restarts of a crashed scene worker before giving up
     ingest_only: bool = False  # benchmark mode: accept and count episodes, never train
@@ -233,6 +237,10 @@ class RuntimeConfig:
             raise ConfigError(f"runtime.max_calls: must be within [8, 65536], got {self.max_calls}")
         _positive("runtime.buffer_rounds", self.buffer_rounds)
         _non_negative("runtime.learner_gpus", self.learner_gpus)
+        if not 1 <= self.learner_ranks <= 1024:
+            raise ConfigError(
+                f"runtime.learner_ranks: must be within [1, 1024], got {self.learner_ranks}"
+            )
         _non_negative("runtime.scene_cpus", self.scene_cpus)
         _non_negative("runtime.worker_max_restarts", self.worker_max_restarts)
         _positive("runtime.status_interval", self.status_interval)
@@ -326,6 +334,10 @@ class TrainConfig:
                 "on-policy algorithm (mpo, ippo)"
             )
         self.maddpg.check()
+        if self.runtime.learner_ranks > 1 and self.algo == "maddpg":
+            raise ConfigError(
+                "runtime.learner_ranks: the data-parallel update is PPO's (mpo, ippo); use 1"
+            )
         self.imitation.check()
         if self.imitation.episodes > 0 and (self.algo == "maddpg" or ":" in self.env):
             raise ConfigError(

@@ -47,6 +47,12 @@ class LearnerActor:
         elapsed = warm["imitation/seconds"] if warm else 0.0
         self.core = LearnerCore(self.cfg, algo, problem, run, RayMetrics(), state, elapsed)
         self.core.place("learner", where())
+        self.ranks = None
+        if self.cfg.runtime.learner_ranks > 1:  # after a resume restored the state they copy
+            from learner.service.ranks import RankGroup, helper_options
+
+            self.ranks = RankGroup(self.cfg, algo, device, helper_options(self.cfg.runtime))
+            algo.trainer = self.ranks
         rt = self.cfg.runtime
         self.server, self.port = serve(
             self.core,
@@ -103,6 +109,8 @@ class LearnerActor:
         self._stop.set()
         self._thread.join(timeout=120)
         self.core.checkpoint()
+        if self.ranks is not None:
+            self.ranks.close()
         self.core.run.close()
         self.server.stop(grace=1.0)
         return self.core.status()

@@ -69,6 +69,13 @@ def add_parser(sub) -> None:
         metavar="N",
         help="GPUs for the learner actor (its torch device becomes cuda)",
     )
+    train.add_argument(
+        "--learner-ranks",
+        type=positive_int,
+        metavar="N",
+        help="processes the PPO update is spread over, data parallel (default 1; "
+        "each takes --learner-gpus GPUs)",
+    )
     train.add_argument("--device", default="cpu", help="torch device of the learner (cpu, cuda)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument(
@@ -119,6 +126,10 @@ def load_config(args: argparse.Namespace) -> TrainConfig:
         if args.serial:
             raise ConfigError("--learner-gpus: the serial mode has no learner actor; use --device")
         data = merge(data, {"runtime": {"learner_gpus": args.learner_gpus}})
+    if args.learner_ranks is not None:
+        if args.serial:
+            raise ConfigError("--learner-ranks: the serial mode has no learner actor")
+        data = merge(data, {"runtime": {"learner_ranks": args.learner_ranks}})
     data = _autoscale(args, data)
     applied: dict[str, Any] = {}
     if args.resume is None:  # a resumed run's config.yaml holds every setting already
