@@ -11,6 +11,7 @@ with different initial weights (SPEC section 1, "population").
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import gymnasium as gym
 import numpy as np
@@ -28,22 +29,22 @@ class PolicySpec:
     action_space: gym.spaces.Space  # Box or Discrete
     critic_dim: int  # centralised critic input: sum of every agent's obs dim
 
-    @property
+    @cached_property  # read per trajectory at the door: computed once
     def obs_dim(self) -> int:
         return int(np.prod(self.obs_space.shape))
 
-    @property
+    @cached_property  # read per trajectory at the door: computed once
     def discrete(self) -> bool:
         return isinstance(self.action_space, gym.spaces.Discrete)
 
-    @property
+    @cached_property  # read per trajectory at the door: computed once
     def act_dim(self) -> int:
         """Network output size: number of actions (Discrete) or dimensions (Box)."""
         if self.discrete:
             return int(self.action_space.n)
         return int(np.prod(self.action_space.shape))
 
-    @property
+    @cached_property  # read per trajectory at the door: computed once
     def logp_dim(self) -> int:
         """K of the ``logp`` column: one per action dimension (Box), one (Discrete)."""
         return 1 if self.discrete else self.act_dim

@@ -8,6 +8,7 @@ whether an episode fits a policy is ``learner.service.validate``'s job.
 
 from __future__ import annotations
 
+import math
 import numpy as np
 from google.protobuf.message import DecodeError
 
@@ -17,6 +18,7 @@ from learner.contract.inference import ActorWeights
 from protos import mpo_pb2 as pb
 
 DTYPES = {"float32", "float64", "int64", "int32", "bool", "uint8"}
+LITTLE = {name: np.dtype(name).newbyteorder("<") for name in DTYPES}  # the wire's byte order
 MAX_DIMS = 4
 
 
@@ -40,21 +42,20 @@ def to_tensor(array: np.ndarray, out: pb.Tensor | None = None) -> pb.Tensor:
 
 
 def from_tensor(t: pb.Tensor, name: str = "tensor") -> np.ndarray:
-    if t.dtype not in DTYPES:
+    """The array of ``t``: a view of its bytes (no copy), after checking its dtype, shape
+    and size, and that bool bytes are 0 or 1."""
+    dtype = LITTLE.get(t.dtype)
+    if dtype is None:
         raise WireError("bad_dtype", f"{name}: dtype {t.dtype!r} is not one of {sorted(DTYPES)}")
     shape = tuple(t.shape)
-    if len(shape) > MAX_DIMS or any(d < 0 for d in shape):
+    if len(shape) > MAX_DIMS or (shape and min(shape) < 0):
         raise WireError("bad_shape", f"{name}: shape {shape} is not a valid array shape")
-    dtype = np.dtype(t.dtype).newbyteorder("<")
-    count = 1
-    for d in shape:
-        count *= d
-    if count * dtype.itemsize != len(t.data):
+    if math.prod(shape) * dtype.itemsize != len(t.data):
         raise WireError(
             "bad_size",
             f"{name}: {len(t.data)} bytes do not hold shape {shape} of {t.dtype}",
         )
-    if dtype == np.bool_ and np.frombuffer(t.data, np.uint8).max(initial=0) > 1:
+    if dtype == np.bool_ and t.data.translate(None, b"\x00\x01"):  # a byte besides 0 and 1
         raise WireError("bad_bool", f"{name}: bool bytes must be 0 or 1")
     try:  # numpy refuses a shape whose size overflows, even one with a zero in it
         return np.frombuffer(t.data, dtype=dtype).reshape(shape)

@@ -13,6 +13,7 @@ from learner.contract.stats import SCRIPTED
 from learner.contract.wire import WireError
 
 MAX_EPISODE_STEPS = 100_000
+DTYPE = {name: np.dtype(name) for name in ("float32", "int64", "bool")}
 
 
 class Rejected(WireError):
@@ -77,7 +78,7 @@ def validate_episode(
 
 
 def _expect(agent: str, name: str, a: np.ndarray, shape: tuple, dtype: str) -> None:
-    if a.dtype.name != dtype:
+    if a.dtype != DTYPE[dtype]:  # the dtype objects: their names are slow to read
         raise Rejected("bad_dtype", f"{agent}.{name}: dtype {a.dtype.name}, expected {dtype}")
     if a.shape != shape:
         raise Rejected("bad_shape", f"{agent}.{name}: shape {a.shape}, expected {shape}")
