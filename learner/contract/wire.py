@@ -9,6 +9,7 @@ whether an episode fits a policy is ``learner.service.validate``'s job.
 from __future__ import annotations
 
 import math
+
 import numpy as np
 from google.protobuf.message import DecodeError
 
