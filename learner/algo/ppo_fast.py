@@ -106,7 +106,7 @@ class StackedGroup:
                 [_row(_params(a, c)) for a, c in zip(actors, critics, strict=True)]
             )
         self.grad = torch.zeros_like(self.flat)
-        self._leaves: dict[int, list[torch.Tensor]] = {}
+        self._views: dict[int, tuple[list[torch.Tensor], list[torch.Tensor]]] = {}
         # Adam's parameters: one row per policy, so that each keeps its own step count
         self.rows = [self.flat[p].requires_grad_() for p in range(len(actors))]
         group = optims[0].param_groups[0]
@@ -116,12 +116,12 @@ class StackedGroup:
         for row, actor, critic, optim in zip(self.rows, actors, critics, optims, strict=True):
             self.adam.state[row] = _adam_row(optim, _params(actor, critic), row)
 
-    def leaves(self, a: int) -> list[torch.Tensor]:
-        """The first ``a`` policies' parameters as [a, *shape] views of ``flat``, each a
-        leaf of the graph (one set per prefix length, made once)."""
-        if a not in self._leaves:
-            self._leaves[a] = [v.requires_grad_() for v in self.split(self.flat[:a])]
-        return self._leaves[a]
+    def views(self, a: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """The first ``a`` policies' parameters and gradients as [a, *shape] views of
+        ``flat`` and ``grad`` (one pair of lists per prefix length, made once)."""
+        if a not in self._views:
+            self._views[a] = (self.split(self.flat[:a].detach()), self.split(self.grad[:a]))
+        return self._views[a]
 
     def split(self, rows: torch.Tensor) -> list[torch.Tensor]:
         """``rows`` [a, D] (or [D]) as views, one per parameter, [a, *shape] (or shape)."""
@@ -132,25 +132,53 @@ class StackedGroup:
             start += size
         return views
 
-    # -- the loss ---------------------------------------------------------------
-    def losses(
-        self, leaves: list[torch.Tensor], data: dict[str, torch.Tensor], cfg: PPOConfig, ent_coef
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """``minibatch_loss`` of each of the first ``a`` policies, on ``data`` [a, mb, ...]:
-        the losses [a] and the terms [a, 5] (``TERMS``)."""
-        actor, critic = leaves[: self.n_actor], leaves[self.n_actor :]
+    # -- the loss and its gradient ----------------------------------------------
+    @torch.no_grad()
+    def gradients(
+        self, a: int, data: dict[str, torch.Tensor], cfg: PPOConfig, ent_coef: float
+    ) -> torch.Tensor:
+        """``minibatch_loss``'s gradient for each of the first ``a`` policies, on ``data``
+        [a, mb, ...], into ``grad[:a]``; returns the terms [a, 5] (``TERMS``).
+
+        The networks' passes are written out (``_forward``, ``_backward``: per layer the
+        products autograd would do, without its graph); autograd differentiates the loss
+        with respect to the networks' outputs (and the log-std) only, so that the loss is
+        ``surrogate_loss`` and ``value_loss`` themselves."""
+        params, grads = self.views(a)
+        actor, critic = params[: self.n_actor], params[self.n_actor :]
+        actor_grads, critic_grads = grads[: self.n_actor], grads[self.n_actor :]
+        if not self.discrete:
+            actor = [t for i, t in enumerate(actor) if i != self.log_std_at]
+            log_std_grad = actor_grads[self.log_std_at]
+            actor_grads = [t for i, t in enumerate(actor_grads) if i != self.log_std_at]
+        out, actor_inputs = _forward(data[C.OBS], actor)
+        values, critic_inputs = _forward(data[C.CRITIC_OBS], critic)
+        heads = [out.requires_grad_(), values.requires_grad_()]
+        if not self.discrete:
+            heads.append(params[self.log_std_at].clone().requires_grad_())
+        with torch.enable_grad():
+            loss, terms = self._loss(heads, data, cfg, ent_coef)
+            d_out, d_values, *d_log_std = torch.autograd.grad(loss.sum(), heads)
+        _backward(d_out, actor, actor_inputs, actor_grads)
+        _backward(d_values, critic, critic_inputs, critic_grads)
+        if d_log_std:
+            log_std_grad.copy_(d_log_std[0])
+        return terms
+
+    def _loss(self, heads: list[torch.Tensor], data, cfg: PPOConfig, ent_coef: float):
+        """The losses [a] and the terms [a, 5] from the networks' outputs ``heads``: the
+        actor's [a, mb, K] (logits or means), the critic's values [a, mb, 1] and, for the
+        Gaussian, the log-std [a, K]."""
+        out, values = heads[:2]
         adv = data[C.ADVANTAGES]
         if cfg.norm_adv and adv.shape[-1] > 1:
             adv = (adv - adv.mean(-1, keepdim=True)) / (adv.std(-1, keepdim=True) + 1e-8)
         if self.discrete:
-            logp, entropy = _categorical(_mlp(data[C.OBS], actor), data[C.ACTIONS])
+            logp, entropy = _categorical(out, data[C.ACTIONS])
         else:
-            log_std = actor[self.log_std_at]
-            layers = [t for i, t in enumerate(actor) if i != self.log_std_at]
-            logp, entropy = _gaussian(_mlp(data[C.OBS], layers), log_std, data[C.ACTIONS])
+            logp, entropy = _gaussian(out, heads[2], data[C.ACTIONS])
         pg_loss, pg_stats = surrogate_loss(logp, data[C.LOGP], adv, cfg.eps(), cfg.ratio_mode)
-        values = _mlp(data[C.CRITIC_OBS], critic).squeeze(-1)
-        v_loss = value_loss(values, data[C.RETURNS])
+        v_loss = value_loss(values.squeeze(-1), data[C.RETURNS])
         ent = entropy.mean(-1)
         loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
         terms = [pg_loss, v_loss, ent, pg_stats["approx_kl"], pg_stats["clipfrac"]]
@@ -178,11 +206,8 @@ class StackedGroup:
                 for p, row in enumerate(self.rows):
                     row.grad = self.grad[p] if p < a else None
                 active = a
-            leaves = self.leaves(a)
-            loss, terms = self.losses(leaves, {c: d[k, :a] for c, d in data.items()}, cfg, ent_coef)
-            grads = torch.autograd.grad(loss.sum(), leaves)
+            terms = self.gradients(a, {c: d[k, :a] for c, d in data.items()}, cfg, ent_coef)
             grad = self.grad[:a]
-            torch.cat([g.flatten(1) for g in grads], 1, out=grad)
             if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
                 _clip_rows(grad[:, : self.actor_size], cfg.max_grad_norm)
                 _clip_rows(grad[:, self.actor_size :], cfg.max_grad_norm)
@@ -266,15 +291,36 @@ def _schedule(batches, orders, mb: int, steps: int) -> dict[str, torch.Tensor]:
     return data
 
 
-def _mlp(x: torch.Tensor, layers: list[torch.Tensor]) -> torch.Tensor:
+def _forward(x: torch.Tensor, layers: list[torch.Tensor]):
     """``networks.mlp`` with stacked weights [a, out, in] and biases [a, out] (``layers``
-    alternating) on x [a, B, in]: tanh after every layer but the last."""
+    alternating) on x [a, B, in], tanh after every layer but the last: the output and
+    each layer's input (the tanh outputs, which its derivative needs)."""
+    inputs = []
     last = len(layers) - 2
     for i in range(0, len(layers), 2):
+        inputs.append(x)
         x = torch.baddbmm(layers[i + 1].unsqueeze(1), x, layers[i].transpose(1, 2))
         if i < last:
-            x = torch.tanh(x)
-    return x
+            x = x.tanh_()
+    return x, inputs
+
+
+def _backward(
+    d_out: torch.Tensor,
+    layers: list[torch.Tensor],
+    inputs: list[torch.Tensor],
+    grads: list[torch.Tensor],
+) -> None:
+    """The gradients of ``_forward``'s weights and biases into ``grads`` (the same layout
+    as ``layers``) from the output's gradient ``d_out`` [a, B, out]: per layer the
+    weight's product, the bias's sum and, but at the first layer, the input's product
+    through tanh's derivative."""
+    g = d_out
+    for j in reversed(range(len(inputs))):
+        torch.bmm(g.transpose(1, 2), inputs[j], out=grads[2 * j])
+        torch.sum(g, 1, out=grads[2 * j + 1])
+        if j:
+            g = torch.ops.aten.tanh_backward(torch.bmm(g, layers[2 * j]), inputs[j])
 
 
 def _gaussian(mean: torch.Tensor, log_std: torch.Tensor, actions: torch.Tensor):

@@ -93,14 +93,15 @@ def test_one_minibatch_gives_the_same_losses_and_gradients(head, mode):
         p: torch.as_tensor(np.random.default_rng(1).permutation(POLICIES[p][1])[:64]) for p in pids
     }
     data = {col: torch.stack([batches[p][col][idx[p]] for p in pids]) for col in batches["a"]}
-    leaves = group.leaves(2)
-    loss, terms = group.losses(leaves, data, algo.cfg, ent_coef=0.05)
-    grads = torch.autograd.grad(loss.sum(), leaves)
+    terms = group.gradients(2, data, algo.cfg, ent_coef=0.05)
+    grads = group.split(group.grad)
+    cfg = algo.cfg
+    loss = terms[:, 0] + cfg.vf_coef * terms[:, 1] - 0.05 * terms[:, 2]  # TERMS' order
     for p, pid in enumerate(pids):
         params = [*algo.actors[pid].parameters(), *algo.critics[pid].parameters()]
         want_loss, want_terms = algo.minibatch_loss(pid, batches[pid], idx[pid], 0.05)
         want_grads = torch.autograd.grad(want_loss, params)
-        torch.testing.assert_close(loss[p], want_loss, atol=ATOL, rtol=0)
+        torch.testing.assert_close(loss[p], want_loss.detach(), atol=ATOL, rtol=0)
         for i, name in enumerate(TERMS):
             torch.testing.assert_close(terms[p, i], want_terms[name], atol=ATOL, rtol=0)
         for g, want in zip(grads, want_grads, strict=True):
