@@ -20,6 +20,7 @@ from protos import mpo_pb2 as pb
 
 DTYPES = {"float32", "float64", "int64", "int32", "bool", "uint8"}
 LITTLE = {name: np.dtype(name).newbyteorder("<") for name in DTYPES}  # the wire's byte order
+BOOL = LITTLE["bool"]  # compared by identity: comparing a dtype with ``np.bool_`` is slow
 MAX_DIMS = 4
 
 
@@ -51,15 +52,16 @@ def from_tensor(t: pb.Tensor, name: str = "tensor") -> np.ndarray:
     shape = tuple(t.shape)
     if len(shape) > MAX_DIMS or (shape and min(shape) < 0):
         raise WireError("bad_shape", f"{name}: shape {shape} is not a valid array shape")
-    if math.prod(shape) * dtype.itemsize != len(t.data):
+    data = t.data
+    if math.prod(shape) * dtype.itemsize != len(data):
         raise WireError(
             "bad_size",
-            f"{name}: {len(t.data)} bytes do not hold shape {shape} of {t.dtype}",
+            f"{name}: {len(data)} bytes do not hold shape {shape} of {t.dtype}",
         )
-    if dtype == np.bool_ and t.data.translate(None, b"\x00\x01"):  # a byte besides 0 and 1
+    if dtype is BOOL and data.translate(None, b"\x00\x01"):  # a byte besides 0 and 1
         raise WireError("bad_bool", f"{name}: bool bytes must be 0 or 1")
     try:  # numpy refuses a shape whose size overflows, even one with a zero in it
-        return np.frombuffer(t.data, dtype=dtype).reshape(shape)
+        return np.frombuffer(data, dtype=dtype).reshape(shape)
     except ValueError as err:
         raise WireError("bad_shape", f"{name}: shape {shape}: {err}") from err
 

@@ -103,61 +103,84 @@ class LearnerCore:
         would be trained two versions after the one that acted it, i.e. stale.
         ``buffer_full`` tells the weights streams without credits, whose workers then pause
         until the next version is out."""
-        try:  # outside the lock: the checks read only the episode and the spaces
-            validate_episode(
-                ep,
-                self.problem.specs,
-                self.problem.mapping,
-                self.algo.version,
-                allow_scripted=self.cfg.scripted_opponents > 0
-                or self.cfg.league.scripted_ratio > 0,
-                allow_snapshots=self.league is not None,
-            )
-        except Rejected as err:
-            with self._lock:
+        return self.ingest_batch([(ep, incarnation, episode_index)])[0]
+
+    def ingest_batch(
+        self, items: list[tuple[Episode, str, int]], values_checked: bool = False
+    ) -> list[str]:
+        """``ingest`` of each ``(episode, incarnation, episode_index)`` in turn, under one
+        lock: the results in order. At the first episode refused, those before it stand,
+        it is counted and ``Rejected`` raised; the rest are not looked at. ``values_checked``:
+        the caller found every float column finite (``validate.all_finite``)."""
+        refused: tuple[Episode, int, Rejected] | None = None
+        valid = []
+        for ep, incarnation, episode_index in items:  # outside the lock: they read only
+            try:  # the episode and the spaces
+                self._validate(ep, values_checked)
+            except Rejected as err:
+                refused = (ep, episode_index, err)
+                break
+            valid.append((ep, incarnation, episode_index))
+        with self._lock:
+            results = [self._take(*item) for item in valid]
+            if refused is not None:
+                ep, episode_index, err = refused
                 self._count_reject(err.reason)
                 self.credits.skip(ep.worker_id, episode_index)  # its slot is used up
-                self._grant()
-                self._changed.notify_all()
-            raise
-        with self._lock:
-            worker = self._see_worker(ep.worker_id, incarnation)
-            if 0 <= episode_index < worker.next_index and incarnation == worker.incarnation:
-                self.counts["duplicate"] += 1
-                self.counts["received"] += 1
-                return "duplicate"
-            self.counts["received"] += 1
-            if self.league is not None:
-                try:
-                    self.league.record(ep)  # its result rates its players, stale or not
-                except (KeyError, ValueError) as err:  # seats this league never issued
-                    log.warning("league: result of %s not booked: %s", ep.worker_id, err)
-            if episode_index >= 0:
-                worker.next_index = max(worker.next_index, episode_index + 1)
-            steps = ep.num_steps
-            worker.episodes += 1
-            worker.steps += steps
-            promised = self.credits.arrive(ep.worker_id, episode_index, steps)
-            result = self._book(ep, promised)
             self._grant()
             self._changed.notify_all()  # the trainer, and the weights streams: credit, pause
-        if result == "accepted":
-            self.metrics.episode(ep.worker_id, steps)
-        return result
+        for (ep, _, _), result in zip(valid, results, strict=True):
+            if result == "accepted":
+                self.metrics.episode(ep.worker_id, ep.num_steps)
+        if refused is not None:
+            raise refused[2]
+        return results
 
-    def _book(self, ep: Episode, promised: bool) -> str:
+    def _validate(self, ep: Episode, values_checked: bool) -> None:
+        validate_episode(
+            ep,
+            self.problem.specs,
+            self.problem.mapping,
+            self.algo.version,
+            allow_scripted=self.cfg.scripted_opponents > 0 or self.cfg.league.scripted_ratio > 0,
+            allow_snapshots=self.league is not None,
+            values_checked=values_checked,
+        )
+
+    def _take(self, ep: Episode, incarnation: str, episode_index: int) -> str:
+        """Book one valid episode (under the lock)."""
+        worker = self._see_worker(ep.worker_id, incarnation)
+        if 0 <= episode_index < worker.next_index and incarnation == worker.incarnation:
+            self.counts["duplicate"] += 1
+            self.counts["received"] += 1
+            return "duplicate"
+        self.counts["received"] += 1
+        if self.league is not None:
+            try:
+                self.league.record(ep)  # its result rates its players, stale or not
+            except (KeyError, ValueError) as err:  # seats this league never issued
+                log.warning("league: result of %s not booked: %s", ep.worker_id, err)
+        if episode_index >= 0:
+            worker.next_index = max(worker.next_index, episode_index + 1)
+        steps = ep.num_steps
+        worker.episodes += 1
+        worker.steps += steps
+        promised = self.credits.arrive(ep.worker_id, episode_index, steps)
+        return self._book(ep, promised, steps)
+
+    def _book(self, ep: Episode, promised: bool, steps: int) -> str:
         if self._too_stale(ep):
             self.counts["stale"] += 1
-            self.counts["stale_steps"] += ep.num_steps
+            self.counts["stale_steps"] += steps
             return "stale"
         if not promised and self.buffer_full:
             self.counts["overflow"] += 1
-            self.counts["overflow_steps"] += ep.num_steps
+            self.counts["overflow_steps"] += steps
             return "overflow"
         self._buffer.append(ep)
-        self._buffer_steps += ep.num_steps
+        self._buffer_steps += steps
         self.buffer_peak_steps = max(self.buffer_peak_steps, self._buffer_steps)
-        self.env_steps += ep.num_steps
+        self.env_steps += steps
         self._rate.append((time.monotonic(), self.env_steps))
         return "accepted"
 

@@ -32,11 +32,12 @@ from concurrent import futures
 import grpc
 
 from learner.contract.client import LEARNER_SERVICE
+from learner.contract.episode import Episode
 from learner.contract.wire import WireError, decode_episode, parse_batch, parse_episode
 from learner.service.access import Access
 from learner.service.core import LearnerCore
 from learner.service.health import LearnerHealth
-from learner.service.validate import Rejected
+from learner.service.validate import Rejected, all_finite
 from protos import mpo_pb2 as pb
 
 log = logging.getLogger(__name__)
@@ -68,9 +69,36 @@ class LearnerServicer:
             except WireError as err:
                 self.core.count_reject(err.reason)
                 context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
-            for episode in batch.episodes:
-                self._push_one(episode, context, counts)
+            items = self._decode_all(batch.episodes)
+            if items is None:  # something in it is refused: one by one, to say what and where
+                for episode in batch.episodes:
+                    self._push_one(episode, context, counts)
+                continue
+            try:
+                results = self.core.ingest_batch(items, values_checked=True)
+            except Rejected as err:
+                context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
+            for result in results:
+                if result in counts:
+                    counts[result] += 1
         return pb.PushSummary(**counts)
+
+    def _decode_all(self, episodes) -> list[tuple[Episode, str, int]] | None:
+        """A batch's episodes decoded, with their float columns found finite in one pass;
+        ``None`` if any is too large, does not decode or holds a value that is not finite
+        (``_push_one`` then takes them in turn, and refuses the first bad one)."""
+        items = []
+        for data in episodes:
+            if len(data) > self.max_episode_bytes:
+                return None
+            try:
+                msg = parse_episode(data)
+                items.append((decode_episode(msg), msg.incarnation, msg.episode_index))
+            except WireError:
+                return None
+        if not all_finite([ep for ep, _, _ in items]):
+            return None
+        return items
 
     def _push_one(self, data: bytes, context, counts: dict[str, int]) -> None:
         """Check, decode and ingest one episode's bytes, counting its result in

@@ -28,11 +28,13 @@ def validate_episode(
     max_steps: int = MAX_EPISODE_STEPS,
     allow_scripted: bool = False,
     allow_snapshots: bool = False,
+    values_checked: bool = False,
 ) -> None:
     """Raise ``Rejected(reason, message)`` unless ``ep`` fits the run exactly. With
     ``allow_scripted``, an agent may be recorded as played by its scripted player; with
     ``allow_snapshots`` (the league), by a frozen snapshot of its own policy
-    (``"<pid>@v<n>"``); at least one agent must be its newest policy."""
+    (``"<pid>@v<n>"``); at least one agent must be its newest policy. ``values_checked``:
+    the caller found every float column finite already (``all_finite``, over a batch)."""
     if ep.scene_id < 0:
         raise Rejected("bad_scene", f"scene_id {ep.scene_id} is negative")
     agents = set(ep.trajectories)
@@ -48,7 +50,7 @@ def validate_episode(
             scripted += 1
             if scripted == len(ep.trajectories):
                 raise Rejected("no_learner", "no agent of the episode plays its newest policy")
-            _check_columns(agent, traj, specs[expected], max_steps)
+            _check_columns(agent, traj, specs[expected], max_steps, values_checked)
             continue
         if allow_snapshots and traj.policy_id.startswith(f"{expected}@v"):
             if not traj.policy_id[len(expected) + 2 :].isdigit():
@@ -56,7 +58,7 @@ def validate_episode(
             scripted += 1
             if scripted == len(ep.trajectories):
                 raise Rejected("no_learner", "no agent of the episode plays its newest policy")
-            _check_columns(agent, traj, specs[expected], max_steps)
+            _check_columns(agent, traj, specs[expected], max_steps, values_checked)
             continue
         spec = specs.get(traj.policy_id)
         if spec is None:
@@ -74,7 +76,7 @@ def validate_episode(
             )
         if traj.version < 0:
             raise Rejected("bad_version", f"{agent}: version {traj.version} is negative")
-        _check_columns(agent, traj, spec, max_steps)
+        _check_columns(agent, traj, spec, max_steps, values_checked)
 
 
 def _expect(agent: str, name: str, a: np.ndarray, shape: tuple, dtype: str) -> None:
@@ -84,7 +86,26 @@ def _expect(agent: str, name: str, a: np.ndarray, shape: tuple, dtype: str) -> N
         raise Rejected("bad_shape", f"{agent}.{name}: shape {a.shape}, expected {shape}")
 
 
-def _check_columns(agent: str, traj, spec: PolicySpec, max_steps: int) -> None:
+FLOAT_COLUMNS = (C.OBS, C.LAST_OBS, C.LOGP, C.REWARDS, C.ACTIONS)  # checked finite if float
+
+
+def all_finite(episodes: list[Episode]) -> bool:
+    """Whether every float column of every episode holds only finite values: one pass
+    over them all, for a batch (``validate_episode`` checks one episode's columns one by
+    one, and says which is not finite)."""
+    arrays = [
+        a
+        for ep in episodes
+        for traj in ep.trajectories.values()
+        for a in (traj.column(name) for name in FLOAT_COLUMNS)
+        if a.dtype.kind == "f"
+    ]
+    return not arrays or bool(np.isfinite(np.concatenate(arrays, axis=None)).all())
+
+
+def _check_columns(
+    agent: str, traj, spec: PolicySpec, max_steps: int, values_checked: bool = False
+) -> None:
     T = int(traj.rewards.shape[0]) if traj.rewards.ndim == 1 else -1
     if T <= 0:
         raise Rejected("empty", f"{agent}: rewards must be a non-empty [T] array")
@@ -102,12 +123,12 @@ def _check_columns(agent: str, traj, spec: PolicySpec, max_steps: int) -> None:
             raise Rejected("bad_action", f"{agent}.actions: outside 0..{spec.act_dim - 1}")
     else:
         _expect(agent, C.ACTIONS, traj.actions, (T, spec.act_dim), "float32")
-    for name in (C.OBS, C.LAST_OBS, C.LOGP, C.REWARDS, C.ACTIONS):
+    for name in () if values_checked else FLOAT_COLUMNS:
         a = traj.column(name)
         if a.dtype.kind == "f" and not np.isfinite(a).all():
             raise Rejected("not_finite", f"{agent}.{name}: holds NaN or infinite values")
     ended = traj.terminated | traj.truncated
-    if not ended[-1] or ended[:-1].any():
+    if not ended[-1] or np.count_nonzero(ended) != 1:  # ends at its last step, only there
         raise Rejected(
             "bad_episode_end", f"{agent}: must end (terminated or truncated) at its last step only"
         )

@@ -7,6 +7,7 @@ import pytest
 
 from learner.contract.client import LearnerClient
 from learner.contract.wire import encode_batch, encode_episode, parse_batch, to_tensor
+from learner.service.validate import all_finite
 from protos import mpo_pb2 as pb
 from tests.learner.service.conftest import TOKEN
 from tests.support.helpers import counts_add_up, toy_episodes
@@ -99,3 +100,75 @@ def test_oversized_episode_in_a_batch_and_wrong_token(service):
 def test_parse_batch_round_trip():
     data = [b"", b"\x08\x01", b"abc"]
     assert list(parse_batch(encode_batch(data)).episodes) == data
+
+
+def _swap(data: list[bytes], i: int, edit) -> None:
+    """Episode ``i`` of ``data`` re-encoded after ``edit(msg)``."""
+    msg = pb.Episode.FromString(data[i])
+    edit(msg)
+    data[i] = msg.SerializeToString()
+
+
+def _unknown_policy(m: pb.Episode) -> None:
+    m.trajectories[0].policy_id = "nobody"
+
+
+def _bad_shape(m: pb.Episode) -> None:
+    to_tensor(np.zeros((2, 3), np.float32), m.trajectories[0].last_obs)
+
+
+def _bad_bool(m: pb.Episode) -> None:
+    m.trajectories[0].success.data = b"\x02" * len(m.trajectories[0].success.data)
+
+
+def _not_finite(m: pb.Episode) -> None:
+    T = len(m.trajectories[0].rewards.data) // 4
+    to_tensor(np.full(T, np.inf, np.float32), m.trajectories[0].rewards)
+
+
+@pytest.mark.parametrize(
+    ("reason", "edit"),
+    [
+        # every value finite: the batch is taken whole, under one lock, and refused there
+        ("unknown_policy", _unknown_policy),
+        ("bad_shape", _bad_shape),
+        # refused while decoding, or not finite: the batch is taken one episode at a time
+        ("bad_bool", _bad_bool),
+        ("not_finite", _not_finite),
+    ],
+)
+def test_each_refusal_in_a_batch_keeps_the_episodes_before_it(service, reason, edit):
+    core, client, _ = service
+    episodes = toy_episodes(core, 5)
+    data = _bytes(episodes)
+    _swap(data, 3, edit)
+    with pytest.raises(grpc.RpcError) as err:
+        client.push_batches([_batch(data[:2]), _batch(data[2:])])
+    assert err.value.code() == grpc.StatusCode.INVALID_ARGUMENT
+    assert err.value.details().startswith(reason)
+    s = core.status()
+    assert s["episodes_buffered"] == 3 and s["rejected_by_reason"] == {reason: 1}
+    assert s["env_steps"] == sum(ep.num_steps for ep in episodes[:3])
+    assert s["workers"]["scene-0"]["next_episode_index"] == 3
+    assert counts_add_up(s)
+
+
+def test_all_finite_finds_any_nan_or_infinity_in_a_batch(service):
+    core, _, _ = service
+    episodes = toy_episodes(core, 6)
+    assert all_finite(episodes) and all_finite([])
+    for bad in (np.nan, np.inf, -np.inf):
+        for column in ("obs", "last_obs", "logp", "rewards", "actions"):
+            ep = episodes[4]
+            traj = next(iter(ep.trajectories.values()))
+            a = traj.column(column).copy()
+            if a.dtype.kind != "f":  # discrete actions: int64, nothing to be finite
+                continue
+            a.reshape(-1)[-1] = bad
+            setattr(traj, column, a)
+            assert not all_finite(episodes), (bad, column)
+            assert all_finite(episodes[:4] + episodes[5:])
+            setattr(traj, column, np.zeros_like(a))
+    huge = next(iter(episodes[0].trajectories.values()))
+    huge.rewards = np.full_like(huge.rewards, 3e38)  # finite, though their sum is not
+    assert all_finite(episodes)
