@@ -113,15 +113,23 @@ def decode_episode(msg: pb.Episode) -> Episode:
     trajectories: dict[str, AgentTrajectory] = {}
     outcome: dict[str, str] = {}
     for m in msg.trajectories:
-        if m.agent in trajectories:
-            raise WireError("duplicate_agent", f"agent {m.agent!r} appears twice in the episode")
-        arrays = {
-            name: from_tensor(getattr(m, name), f"{m.agent}.{name}") for name in C.ALL_COLUMNS
-        }
-        trajectories[m.agent] = AgentTrajectory(
-            agent=m.agent, policy_id=m.policy_id, version=m.version, **arrays
+        agent = m.agent
+        if agent in trajectories:
+            raise WireError("duplicate_agent", f"agent {agent!r} appears twice in the episode")
+        trajectories[agent] = AgentTrajectory(  # the columns spelt out: the door's hot path
+            agent,
+            m.policy_id,
+            m.version,
+            obs=from_tensor(m.obs, f"{agent}.{C.OBS}"),
+            actions=from_tensor(m.actions, f"{agent}.{C.ACTIONS}"),
+            logp=from_tensor(m.logp, f"{agent}.{C.LOGP}"),
+            rewards=from_tensor(m.rewards, f"{agent}.{C.REWARDS}"),
+            terminated=from_tensor(m.terminated, f"{agent}.{C.TERMINATED}"),
+            truncated=from_tensor(m.truncated, f"{agent}.{C.TRUNCATED}"),
+            success=from_tensor(m.success, f"{agent}.{C.SUCCESS}"),
+            last_obs=from_tensor(m.last_obs, f"{agent}.{C.LAST_OBS}"),
         )
-        outcome[m.agent] = m.outcome
+        outcome[agent] = m.outcome
     return Episode(msg.scene_id, msg.worker_id, trajectories, outcome)
 
 
