@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import EngFormatter  # noqa: E402
 
 
 def plot_learning_curve(
@@ -186,6 +187,8 @@ def plot_curves(
                 (line,) = ax.plot(grid, scale * mean, label=f"{label} (n={len(runs)})")
                 ax.fill_between(grid, scale * low, scale * high, color=line.get_color(), alpha=0.2)
             ax.set(xlabel=xlabel, ylabel=ylabel, title=f"{pid}: {ylabel}")
+            if x_key == X_AXES["env_steps"][0]:  # 400k, not 400000: the ticks stay apart
+                ax.xaxis.set_major_formatter(EngFormatter(sep=""))
             ax.grid(alpha=0.3)
             if i == 0 and j == 0:
                 ax.legend(fontsize=8)
