@@ -127,7 +127,7 @@ def heatmap(cp: Crossplay, path: str | Path, size: tuple[int, int] = (800, 640))
             ax.text(
                 j,
                 i,
-                f"{rates[i, j]:.1f}\n[{100 * lo:.0f}, {100 * hi:.0f}]",
+                f"{rates[i, j]:.1f}\n[{100 * lo:.1f}, {100 * hi:.1f}]",
                 ha="center",
                 va="center",
                 color=colour,
