@@ -3,12 +3,16 @@
 eval: every run's row agent (attacker / blue striker) and column agent (defender / red
 goalie) against the scripted players, and the scripted pair as the bar, all in one
 batch of Ray tasks (``learner.eval.parallel``); the cross-play matrix of the seed-0
-runs (``mpo crossplay``). figures: ``mpo plot curves`` (one line per method or per M),
+runs (``mpo crossplay``). A match already played (``eval_matches.json`` beside eval.json
+holds its result, keyed by the run's checkpoint bytes, the seat and the episodes) and a
+cross-play newer than its runs' checkpoints with the same methods and episodes are not
+played again. figures: ``mpo plot curves`` (one line per method or per M),
 trajectory plots in the manner of the paper's Fig 10, and a GIF of one episode.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections import defaultdict
@@ -59,24 +63,38 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
         "usv": ["attacker", "defender"],
         "soccer": ["blue_goalie", "blue_striker", "red_goalie", "red_striker"],
     }[exp["env"]]
-    matches, keys = [], []
+    cache_path = out / "eval_matches.json"
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    matches, keys, todo = [], [], []
     for run in runs:
-        side = load_side(str(run.path))
+        side = None
         for seat in (row, col):
+            key = f"{run.label}|{seat}|{episodes}|{fingerprint(run.path)}"
+            keys.append((run.label, seat, key))
+            if key in cache:
+                continue
+            if side is None:
+                side = load_side(str(run.path))
             seats = {a: SCRIPTED for a in agents}
             seats[seat] = side
             matches.append(Match(exp["env"], {}, seats, episodes, seed=0))
-            keys.append((run.label, seat))
-    matches.append(Match(exp["env"], {}, {a: SCRIPTED for a in agents}, episodes, seed=0))
-    keys.append(("scripted", None))
-    print(f"eval: {len(matches)} matches of {episodes} episodes", flush=True)
-    results = play_matches(matches)
+            todo.append(key)
+    key = f"scripted|-|{episodes}|{exp['env']}"
+    keys.append(("scripted", None, key))
+    if key not in cache:
+        matches.append(Match(exp["env"], {}, {a: SCRIPTED for a in agents}, episodes, seed=0))
+        todo.append(key)
+    played = len(keys) - len(todo)
+    print(f"eval: {len(todo)} matches of {episodes} episodes ({played} played before)", flush=True)
+    for key, tallies in zip(todo, play_matches(matches) if matches else [], strict=True):
+        cache[key] = {agent: tallies[agent].summary() for agent in (row, col)}
+    cache_path.write_text(json.dumps(cache, indent=2))
     table: dict[str, dict[str, Any]] = defaultdict(dict)
-    for (label, seat), tallies in zip(keys, results, strict=True):
+    for label, seat, key in keys:
         if seat is None:
-            table["scripted"] = {row: tallies[row].summary(), col: tallies[col].summary()}
+            table["scripted"] = {row: cache[key][row], col: cache[key][col]}
         else:
-            table[label][seat] = tallies[seat].summary()
+            table[label][seat] = cache[key][seat]
     groups: dict[str, list] = defaultdict(list)
     for run in runs:
         groups[_label(exp, run)].append(run)
@@ -109,6 +127,9 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
         first = {}
         for run in runs:
             first.setdefault(run.method, run)
+        if crossplay_done(out / "crossplay.json", first, episodes):
+            print("crossplay: played before (crossplay.json is newer than its runs)")
+            return
         argv = [
             "crossplay",
             *(f"{m}={_rel(r.path)}" for m, r in first.items()),
@@ -118,6 +139,33 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
             _rel(out),
         ]
         _call(argv)
+
+
+def fingerprint(run_path: Path) -> str:
+    """The run's final policies, by content: a hash of its latest checkpoint (of its summary
+    where it has none), so that a retrained run is played again."""
+    for name in ("checkpoints/latest.pt", "summary.json"):
+        path = Path(run_path) / name
+        if path.exists():
+            return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    return "untrained"
+
+
+def crossplay_done(path: Path, first: dict[str, Any], episodes: int) -> bool:
+    """Whether ``path`` holds the cross-play of these methods at ``episodes`` a cell, newer
+    than every one of their runs' checkpoints."""
+    if not path.exists():
+        return False
+    done = json.loads(path.read_text())
+    if done.get("episodes") != episodes or set(done.get("methods", [])) != {*first, "scripted"}:
+        return False
+    made = path.stat().st_mtime
+    for run in first.values():
+        for name in ("checkpoints/latest.pt", "summary.json"):
+            source = Path(run.path) / name
+            if source.exists() and source.stat().st_mtime > made:
+                return False
+    return True
 
 
 def _pct(s: dict[str, Any]) -> str:

@@ -1,9 +1,13 @@
 """``benchmarks/paper/run.py``'s planning: runs shared between experiments (``runs_from``),
-a run folder trained with other settings refused, ``--methods`` for training only."""
+a run folder trained with other settings refused, ``--methods`` for training only; the eval
+stage plays only the matches it has not played."""
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
+import json
+import os
 import sys
 from pathlib import Path
 
@@ -53,3 +57,50 @@ def test_methods_is_for_training_and_names_known_methods(capsys):
     with pytest.raises(SystemExit):
         run.main(["usv_ablation", "--stage", "train", "--methods", "nope"])
     assert "['nope'] not in usv_ablation" in capsys.readouterr().err
+
+
+def test_the_eval_stage_plays_only_the_matches_it_has_not(tmp_path, monkeypatch):
+    from learner.eval.matchup import Tally
+
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks" / "paper"))
+    report = importlib.import_module("report")
+
+    exp = run.load_experiment("soccer_scenes")
+    runs = run.plan(exp, 1.0, tmp_path / "runs")[:2]
+    for r in runs:
+        (r.path / "checkpoints").mkdir(parents=True)
+        (r.path / "checkpoints" / "latest.pt").write_bytes(r.label.encode())
+    played = []
+
+    def fake_play(matches, workers=None):
+        played.append(len(matches))
+        out = []
+        for i, _ in enumerate(matches):
+            t = Tally()
+            t.episodes, t.successes = 10, i + 1
+            out.append({a: t for a in ("blue_striker", "red_goalie")})
+        return out
+
+    monkeypatch.setattr(report, "play_matches", fake_play)
+    monkeypatch.setattr(report, "load_side", lambda path: report.SCRIPTED)
+    exp = {**exp, "crossplay": False}
+    out = tmp_path / "out"
+    out.mkdir()
+    report.evaluate_runs(exp, runs, out, 10, None)
+    first = (out / "eval.json").read_text()
+    report.evaluate_runs(exp, runs, out, 10, None)  # nothing new: nothing played
+    assert played == [5]  # 2 runs x 2 seats, and the scripted pair
+    assert (out / "eval.json").read_text() == first
+    (runs[1].path / "checkpoints" / "latest.pt").write_bytes(b"retrained")
+    report.evaluate_runs(exp, runs, out, 10, None)  # one run retrained: its two matches
+    report.evaluate_runs(exp, runs, out, 20, None)  # other episodes: all five again
+    assert played == [5, 2, 5]
+    # the cross-play: done when its file is newer than the runs and has their methods
+    cp = out / "crossplay.json"
+    first = {"mpo": runs[0]}
+    assert not report.crossplay_done(cp, first, 10)
+    cp.write_text(json.dumps({"episodes": 10, "methods": ["mpo", "scripted"]}))
+    later = cp.stat().st_mtime + 5
+    assert report.crossplay_done(cp, first, 10) and not report.crossplay_done(cp, first, 20)
+    os.utime(runs[0].path / "checkpoints" / "latest.pt", (later, later))  # retrained since
+    assert not report.crossplay_done(cp, first, 10)
