@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{result['speedup_over_plain'][name]:.2f}x"
         )
     report = {
-        "config": {**vars(args), "out": str(args.out), "torch_threads": 1, "cpu_count": cores},
+        "config": {**vars(args), "out": args.out.name, "torch_threads": 1, "cpu_count": cores},
         "results": result,
         "versions": {"torch": torch.__version__},
     }
