@@ -375,7 +375,7 @@ def recorded_episodes(core, n: int) -> list[bytes]:
 
     runner = SceneRunner(envs.make(TOY), core.problem.mapping, 0, seed=0, worker_id="load")
     runner.set_weights(core.algo.actor_weights(), core.algo.version)
-    return [encode_episode(runner.run_episode()).SerializeToString() for _ in range(n)]
+    return [encode_episode(runner.run_episode(), packed=True).SerializeToString() for _ in range(n)]
 
 
 def run(

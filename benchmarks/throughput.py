@@ -40,15 +40,17 @@ and critics of the ``PPOConfig`` defaults: 3 x 128 now, 3 x 256 when the committ
    Client and server share this process (and its GIL). With ``--ingest-procs P`` also the
    same streams from P light client processes (``benchmarks/ingest_client.py``: grpc and
    the protos only, every message serialised before the clock starts), ``--ingest-batch
-   B`` episodes per message (``PushEpisodeBatches`` for B > 1), against the target of
-   1,000,000 env steps/s; both rows in the table.
+   B`` episodes per message (``PushEpisodeBatches`` for B > 1), ``--ingest-repeats`` runs
+   each (the median reported), once with each trajectory's columns as one ``Tensor`` each
+   (the older wire) and once packed (``Columns``, as scene workers send them), the packed
+   row against the target of 1,000,000 env steps/s; all rows in the table.
 
     python benchmarks/throughput.py                              # everything, ~5 minutes
     python benchmarks/throughput.py --only tight,update --seconds 5
     python benchmarks/throughput.py --only system --scenes 1 2 --seconds 10
     python benchmarks/throughput.py --skip train --out /tmp/throughput.json
     python benchmarks/throughput.py --only update --device cuda --update-repeats 3
-    python benchmarks/throughput.py --only ingest --ingest-procs 2 --ingest-batch 32
+    python benchmarks/throughput.py --only ingest --ingest-procs 1 --streams 2 --ingest-batch 32
     python benchmarks/throughput.py --env soccer --only tight,train,update --out soccer.json
 
 Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
@@ -667,14 +669,23 @@ def measure_broadcast(repeats: int, seed: int) -> dict[str, Any]:
 
 # -- 6. ingest through gRPC -------------------------------------------------------------
 def measure_ingest(
-    episodes: int, streams: int, templates: int, seed: int, procs: int = 0, batch: int = 1
+    episodes: int,
+    streams: int,
+    templates: int,
+    seed: int,
+    procs: int = 0,
+    batch: int = 1,
+    packed: bool = True,
+    repeats: int = 1,
 ) -> dict[str, Any]:
     """gRPC ingest into an ``ingest_only`` learner served from this process: ``streams``
     streams in this process's threads (``procs`` 0, the older measurement: client and
     server share the GIL), or spread over ``procs`` light client processes
-    (``benchmarks/ingest_client.py``), ``batch`` episodes per message."""
+    (``benchmarks/ingest_client.py``), ``batch`` episodes per message, their columns
+    ``packed`` (as scene workers send them) or one ``Tensor`` each; ``repeats`` runs of
+    the client processes, the median reported."""
     if procs > 0:
-        return _ingest_procs(episodes, streams, templates, seed, procs, batch)
+        return _ingest_procs(episodes, streams, templates, seed, procs, batch, packed, repeats)
     if batch != 1:
         raise ValueError("ingest: --ingest-batch needs --ingest-procs > 0")
     import ingest_client
@@ -724,10 +735,17 @@ def measure_ingest(
 
 
 @contextlib.contextmanager
-def ingest_server(templates: int, seed: int, max_calls: int = 1024, buffer_rounds: float = 1.25):
+def ingest_server(
+    templates: int,
+    seed: int,
+    max_calls: int = 1024,
+    buffer_rounds: float = 1.25,
+    packed: bool = True,
+):
     """An ``ingest_only`` learner served on 127.0.0.1 from this process, drained by its own
     ``train_forever`` thread, and a file of ``templates`` recorded USV episodes for
-    ``benchmarks/ingest_client.py``: yields ``(address, templates_path, core, publish)``,
+    ``benchmarks/ingest_client.py`` (their columns ``packed`` as scene workers send them,
+    or one ``Tensor`` each): yields ``(address, templates_path, core, publish)``,
     ``publish()`` publishing a new weights version and returning its number."""
     import ingest_client
 
@@ -744,7 +762,7 @@ def ingest_server(templates: int, seed: int, max_calls: int = 1024, buffer_round
     path = tmp / "templates.bin"
     ingest_client.write_templates(
         path,
-        [encode_episode(ep).SerializeToString() for ep in recorded],
+        [encode_episode(ep, packed=packed).SerializeToString() for ep in recorded],
         [ep.num_steps for ep in recorded],
     )
     core = LearnerCore(cfg, algo, problem, RunDir(tmp / "run", tensorboard=False))
@@ -769,23 +787,44 @@ def ingest_server(templates: int, seed: int, max_calls: int = 1024, buffer_round
 
 
 def _ingest_procs(
-    episodes: int, streams: int, templates: int, seed: int, procs: int, batch: int
+    episodes: int,
+    streams: int,
+    templates: int,
+    seed: int,
+    procs: int,
+    batch: int,
+    packed: bool = True,
+    repeats: int = 1,
 ) -> dict[str, Any]:
+    """``repeats`` runs, each into a fresh learner: the median run's figures, and every
+    run's accepted env steps/s (``runs``)."""
     import ingest_client
 
     # a buffer that holds every episode sent: the clients ask for no credits, and an
     # episode that found the buffer full would be refused (overflow), not ingested
     rounds = 2.0 * episodes * 200 / TrainConfig().steps_per_round + 2.0
-    with ingest_server(templates, seed, buffer_rounds=rounds) as (address, path, core, _):
-        per_stream = max(1, episodes // streams)
-        result = ingest_client.run_clients(address, TOKEN, path, streams, procs, per_stream, batch)
-        status = core.status()
-    result["accepted_env_steps_per_s"] = status["env_steps"] / result["seconds"]
+    runs = []
+    for _ in range(max(1, repeats)):
+        server = ingest_server(templates, seed, buffer_rounds=rounds, packed=packed)
+        with server as (address, path, core, _):
+            per_stream = max(1, episodes // streams)
+            result = ingest_client.run_clients(
+                address, TOKEN, path, streams, procs, per_stream, batch
+            )
+            status = core.status()
+        result["accepted_env_steps_per_s"] = status["env_steps"] / result["seconds"]
+        runs.append((result, status))
+    runs.sort(key=lambda r: r[0]["accepted_env_steps_per_s"])
+    result, status = runs[len(runs) // 2]
+    wire = "packed columns (Columns)" if packed else "one Tensor a column"
     return {
         **result,
         "templates": templates,
+        "wire": "packed" if packed else "tensors",
+        "runs": [r["accepted_env_steps_per_s"] for r, _ in runs],
         "how": f"{procs} client processes (benchmarks/ingest_client.py), {batch} episodes per "
-        "message, templates re-sent with distinct worker_id/episode_index, version 0",
+        f"message, {wire}, templates re-sent with distinct worker_id/episode_index, "
+        f"version 0; the median of {len(runs)} runs",
         "mean_episode_bytes": result["bytes"] / result["episodes"],
         "counts": {k: v for k, v in status.items() if k.startswith("episodes_")},
         "rejected_by_reason": status["rejected_by_reason"],
@@ -913,23 +952,27 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
         row(name, g["episodes_per_s"], "episodes/s")
         row("  env steps", g["env_steps_per_s"], "steps/s")
         row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
-    g = results.get("ingest_procs", {})
-    if "error" in g:
-        row("gRPC ingest, client processes", None, "", "", g["error"])
-    elif g:
-        name = (
-            f"gRPC ingest {g['episodes']:,} eps, {g['streams']} streams in {g['procs']} "
-            f"processes, {g['batch']} eps/message"
-        )
-        row(name, g["episodes_per_s"], "episodes/s")
-        row(
-            "  env steps accepted",
-            g["accepted_env_steps_per_s"],
-            "steps/s",
-            f">= {INGEST_TARGET:,.0f}",
-            _judge(g["accepted_env_steps_per_s"], INGEST_TARGET),
-        )
-        row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
+    for key in ("ingest_procs_tensors", "ingest_procs"):
+        g = results.get(key, {})
+        if "error" in g:
+            row("gRPC ingest, client processes", None, "", "", g["error"])
+        elif g:
+            name = (
+                f"gRPC ingest {g['episodes']:,} eps, {g['streams']} streams in {g['procs']} "
+                f"processes, {g['batch']} eps/message, {g.get('wire', 'tensors')}"
+            )
+            row(name, g["episodes_per_s"], "episodes/s")
+            judged = g.get("wire") == "packed"  # the scene workers' form: the target's row
+            row(
+                f"  env steps accepted (median of {len(g.get('runs', [0]))})",
+                g["accepted_env_steps_per_s"],
+                "steps/s",
+                f">= {INGEST_TARGET:,.0f}" if judged else "-",
+                _judge(g["accepted_env_steps_per_s"], INGEST_TARGET) if judged else "-",
+            )
+            if g.get("runs"):
+                row("  slowest run", min(g["runs"]), "steps/s")
+            row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
     return rows
 
 
@@ -974,6 +1017,9 @@ def main(argv: list[str] | None = None) -> int:
         "--ingest-procs", type=int, default=0, help="ingest: client processes (0: threads here)"
     )
     parser.add_argument("--ingest-batch", type=int, default=1, help="ingest: episodes/message")
+    parser.add_argument(
+        "--ingest-repeats", type=int, default=3, help="ingest: runs of the client processes"
+    )
     parser.add_argument("--ray-cpus", type=int, default=None, help="default max(4, M)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -1023,17 +1069,20 @@ def main(argv: list[str] | None = None) -> int:
         results["ingest"] = _guard(
             "ingest", measure_ingest, args.episodes, args.streams, args.templates, args.seed
         )
-        if args.ingest_procs > 0:  # the new figure beside the older one, in one run
-            results["ingest_procs"] = _guard(
-                "ingest from client processes",
-                measure_ingest,
-                args.episodes,
-                args.streams,
-                args.templates,
-                args.seed,
-                args.ingest_procs,
-                args.ingest_batch,
-            )
+        if args.ingest_procs > 0:  # the new figures beside the older one, in one run
+            for key, packed in (("ingest_procs_tensors", False), ("ingest_procs", True)):
+                results[key] = _guard(
+                    f"ingest from client processes, {'packed' if packed else 'tensors'}",
+                    measure_ingest,
+                    args.episodes,
+                    args.streams,
+                    args.templates,
+                    args.seed,
+                    args.ingest_procs,
+                    args.ingest_batch,
+                    packed,
+                    args.ingest_repeats,
+                )
     ray_cpus = None
     if "system" in todo or "train" in todo:
         import ray

@@ -17,7 +17,7 @@ class Tensor(_message.Message):
     def __init__(self, dtype: _Optional[str] = ..., shape: _Optional[_Iterable[int]] = ..., data: _Optional[bytes] = ...) -> None: ...
 
 class AgentTrajectory(_message.Message):
-    __slots__ = ("agent", "policy_id", "version", "obs", "actions", "logp", "rewards", "terminated", "truncated", "success", "last_obs", "outcome")
+    __slots__ = ("agent", "policy_id", "version", "obs", "actions", "logp", "rewards", "terminated", "truncated", "success", "last_obs", "outcome", "columns")
     AGENT_FIELD_NUMBER: _ClassVar[int]
     POLICY_ID_FIELD_NUMBER: _ClassVar[int]
     VERSION_FIELD_NUMBER: _ClassVar[int]
@@ -30,6 +30,7 @@ class AgentTrajectory(_message.Message):
     SUCCESS_FIELD_NUMBER: _ClassVar[int]
     LAST_OBS_FIELD_NUMBER: _ClassVar[int]
     OUTCOME_FIELD_NUMBER: _ClassVar[int]
+    COLUMNS_FIELD_NUMBER: _ClassVar[int]
     agent: str
     policy_id: str
     version: int
@@ -42,7 +43,22 @@ class AgentTrajectory(_message.Message):
     success: Tensor
     last_obs: Tensor
     outcome: str
-    def __init__(self, agent: _Optional[str] = ..., policy_id: _Optional[str] = ..., version: _Optional[int] = ..., obs: _Optional[_Union[Tensor, _Mapping]] = ..., actions: _Optional[_Union[Tensor, _Mapping]] = ..., logp: _Optional[_Union[Tensor, _Mapping]] = ..., rewards: _Optional[_Union[Tensor, _Mapping]] = ..., terminated: _Optional[_Union[Tensor, _Mapping]] = ..., truncated: _Optional[_Union[Tensor, _Mapping]] = ..., success: _Optional[_Union[Tensor, _Mapping]] = ..., last_obs: _Optional[_Union[Tensor, _Mapping]] = ..., outcome: _Optional[str] = ...) -> None: ...
+    columns: Columns
+    def __init__(self, agent: _Optional[str] = ..., policy_id: _Optional[str] = ..., version: _Optional[int] = ..., obs: _Optional[_Union[Tensor, _Mapping]] = ..., actions: _Optional[_Union[Tensor, _Mapping]] = ..., logp: _Optional[_Union[Tensor, _Mapping]] = ..., rewards: _Optional[_Union[Tensor, _Mapping]] = ..., terminated: _Optional[_Union[Tensor, _Mapping]] = ..., truncated: _Optional[_Union[Tensor, _Mapping]] = ..., success: _Optional[_Union[Tensor, _Mapping]] = ..., last_obs: _Optional[_Union[Tensor, _Mapping]] = ..., outcome: _Optional[str] = ..., columns: _Optional[_Union[Columns, _Mapping]] = ...) -> None: ...
+
+class Columns(_message.Message):
+    __slots__ = ("steps", "obs_dim", "action_dim", "logp_dim", "data")
+    STEPS_FIELD_NUMBER: _ClassVar[int]
+    OBS_DIM_FIELD_NUMBER: _ClassVar[int]
+    ACTION_DIM_FIELD_NUMBER: _ClassVar[int]
+    LOGP_DIM_FIELD_NUMBER: _ClassVar[int]
+    DATA_FIELD_NUMBER: _ClassVar[int]
+    steps: int
+    obs_dim: int
+    action_dim: int
+    logp_dim: int
+    data: bytes
+    def __init__(self, steps: _Optional[int] = ..., obs_dim: _Optional[int] = ..., action_dim: _Optional[int] = ..., logp_dim: _Optional[int] = ..., data: _Optional[bytes] = ...) -> None: ...
 
 class Episode(_message.Message):
     __slots__ = ("scene_id", "worker_id", "incarnation", "episode_index", "trajectories")

@@ -360,7 +360,7 @@ class SceneClient:
                 ep = self.runner.run_episode(**self._episode_kwargs())
                 self.stats["episodes"] += 1
                 self.stats["env_steps"] += ep.num_steps
-                self._put(encode_episode(ep, self.incarnation, index))
+                self._put(encode_episode(ep, self.incarnation, index, packed=True))
         finally:
             with self._lock:
                 self._closed = True

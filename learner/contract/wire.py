@@ -1,9 +1,12 @@
 """Episodes and weights to and from the protobuf messages of ``protos/mpo.proto``.
 
-Arrays travel as raw little-endian bytes with dtype and shape. Decoding checks
+Arrays travel as raw little-endian bytes with dtype and shape; a trajectory's eight
+columns travel either so, one ``Tensor`` each, or packed in one buffer (``Columns``: four
+sizes and the bytes, no per-array header), which is cheaper at both ends. Decoding checks
 that the bytes parse as the message, that they fit the declared dtype and shape (a
-truncated or padded array is refused) and that a bool array holds only 0 and 1;
-whether an episode fits a policy is ``learner.service.validate``'s job.
+truncated or padded array is refused) and that a bool array holds only 0 and 1; the
+arrays are views of the message's bytes, not copies. Whether an episode fits a policy
+is ``learner.service.validate``'s job.
 """
 
 from __future__ import annotations
@@ -21,7 +24,9 @@ from protos import mpo_pb2 as pb
 DTYPES = {"float32", "float64", "int64", "int32", "bool", "uint8"}
 LITTLE = {name: np.dtype(name).newbyteorder("<") for name in DTYPES}  # the wire's byte order
 BOOL = LITTLE["bool"]  # compared by identity: comparing a dtype with ``np.bool_`` is slow
+F32, I64 = LITTLE["float32"], LITTLE["int64"]
 MAX_DIMS = 4
+FLOAT_COLUMNS = (C.OBS, C.LAST_OBS, C.LOGP, C.REWARDS, C.ACTIONS)  # checked finite if float
 
 
 class WireError(ValueError):
@@ -67,7 +72,13 @@ def from_tensor(t: pb.Tensor, name: str = "tensor") -> np.ndarray:
 
 
 # -- episodes -----------------------------------------------------------------
-def encode_episode(ep: Episode, incarnation: str = "", episode_index: int = 0) -> pb.Episode:
+def encode_episode(
+    ep: Episode, incarnation: str = "", episode_index: int = 0, packed: bool = False
+) -> pb.Episode:
+    """The ``Episode`` message of ``ep``: each trajectory's columns as one ``Tensor`` each,
+    or with ``packed`` in one ``Columns`` buffer where they fit its layout (``pack_columns``;
+    one that does not, a float64 observation say, travels as tensors, for the learner to
+    refuse with its reason)."""
     msg = pb.Episode(
         scene_id=ep.scene_id,
         worker_id=ep.worker_id,
@@ -81,9 +92,94 @@ def encode_episode(ep: Episode, incarnation: str = "", episode_index: int = 0) -
             version=traj.version,
             outcome=ep.outcome.get(agent, ""),
         )
+        if packed and pack_columns(traj, m.columns):
+            continue
         for name in C.ALL_COLUMNS:
             to_tensor(traj.column(name), getattr(m, name))
     return msg
+
+
+def pack_columns(traj: AgentTrajectory, out: pb.Columns) -> bool:
+    """Fill ``out`` with ``traj``'s columns in ``Columns``' layout; ``False`` (``out``
+    untouched) if one of them has another dtype or a shape that does not fit."""
+    rewards, obs, last_obs, logp, actions = (
+        traj.rewards,
+        traj.obs,
+        traj.last_obs,
+        traj.logp,
+        traj.actions,
+    )
+    flags = (traj.terminated, traj.truncated, traj.success)
+    if rewards.dtype != F32 or rewards.ndim != 1:
+        return False
+    T = rewards.shape[0]
+    if obs.dtype != F32 or obs.ndim != 2 or obs.shape[0] != T:
+        return False
+    if last_obs.dtype != F32 or last_obs.shape != obs.shape[1:]:
+        return False
+    if logp.dtype != F32 or logp.ndim != 2 or logp.shape[0] != T:
+        return False
+    if any(f.dtype != BOOL or f.shape != (T,) for f in flags):
+        return False
+    if actions.dtype == I64 and actions.shape == (T,):
+        action_dim = 0
+    elif (
+        actions.dtype == F32 and actions.ndim == 2 and actions.shape[0] == T > 0 < actions.shape[1]
+    ):
+        action_dim = actions.shape[1]
+    else:
+        return False
+    parts = (actions, obs, last_obs, logp, rewards, *flags)
+    out.steps, out.obs_dim, out.action_dim, out.logp_dim = (
+        T,
+        obs.shape[1],
+        action_dim,
+        logp.shape[1],
+    )
+    out.data = b"".join(np.ascontiguousarray(a) for a in parts)
+    return True
+
+
+def unpack_columns(c: pb.Columns, agent: str = "trajectory") -> tuple[dict, np.ndarray]:
+    """The eight columns of a ``Columns`` buffer, views of its bytes, and the view of all
+    its float values (one array, for a finiteness check); ``WireError`` if the sizes are
+    negative, the bytes are not exactly what they say, or a bool byte is not 0 or 1."""
+    T, D, A, K = c.steps, c.obs_dim, c.action_dim, c.logp_dim
+    if min(T, D, A, K) < 0:
+        raise WireError("bad_shape", f"{agent}.columns: negative size in {(T, D, A, K)}")
+    n = T * A + T * D + D + T * K + T  # float32 values
+    start = 0 if A else 8 * T  # Discrete: int64 actions first
+    end = start + 4 * n
+    data = c.data
+    if end + 3 * T != len(data):
+        raise WireError(
+            "bad_size",
+            f"{agent}.columns: {len(data)} bytes do not hold {T} steps of obs {D}, "
+            f"actions {A}, logp {K} ({end + 3 * T} would)",
+        )
+    if data[end:].translate(None, b"\x00\x01"):
+        raise WireError("bad_bool", f"{agent}.columns: bool bytes must be 0 or 1")
+    f = np.frombuffer(data, F32, n, start)
+    flags = np.frombuffer(data, BOOL, 3 * T, end)
+    i = T * A
+    actions = f[:i].reshape(T, A) if A else np.frombuffer(data, I64, T)
+    obs = f[i : i + T * D].reshape(T, D)
+    i += T * D
+    last_obs = f[i : i + D]
+    i += D
+    logp = f[i : i + T * K].reshape(T, K)
+    i += T * K
+    columns = {
+        C.OBS: obs,
+        C.ACTIONS: actions,
+        C.LOGP: logp,
+        C.REWARDS: f[i:],
+        C.TERMINATED: flags[:T],
+        C.TRUNCATED: flags[T : 2 * T],
+        C.SUCCESS: flags[2 * T :],
+        C.LAST_OBS: last_obs,
+    }
+    return columns, f
 
 
 def parse_episode(data: bytes) -> pb.Episode:
@@ -109,26 +205,42 @@ def encode_batch(episodes: list[bytes]) -> bytes:
     return pb.EpisodeBatch(episodes=episodes).SerializeToString()
 
 
-def decode_episode(msg: pb.Episode) -> Episode:
+def decode_episode(msg: pb.Episode, floats: list[np.ndarray] | None = None) -> Episode:
+    """The episode of ``msg``, its arrays views of the message's bytes. ``floats``: a list
+    that gets every float value of the episode, in as few arrays as the wire allows (one
+    per packed trajectory), for a finiteness check over a batch."""
     trajectories: dict[str, AgentTrajectory] = {}
     outcome: dict[str, str] = {}
     for m in msg.trajectories:
         agent = m.agent
         if agent in trajectories:
             raise WireError("duplicate_agent", f"agent {agent!r} appears twice in the episode")
-        trajectories[agent] = AgentTrajectory(  # the columns spelt out: the door's hot path
-            agent,
-            m.policy_id,
-            m.version,
-            obs=from_tensor(m.obs, f"{agent}.{C.OBS}"),
-            actions=from_tensor(m.actions, f"{agent}.{C.ACTIONS}"),
-            logp=from_tensor(m.logp, f"{agent}.{C.LOGP}"),
-            rewards=from_tensor(m.rewards, f"{agent}.{C.REWARDS}"),
-            terminated=from_tensor(m.terminated, f"{agent}.{C.TERMINATED}"),
-            truncated=from_tensor(m.truncated, f"{agent}.{C.TRUNCATED}"),
-            success=from_tensor(m.success, f"{agent}.{C.SUCCESS}"),
-            last_obs=from_tensor(m.last_obs, f"{agent}.{C.LAST_OBS}"),
-        )
+        if m.HasField("columns"):
+            if any(map(m.HasField, C.ALL_COLUMNS)):
+                raise WireError(
+                    "mixed_columns", f"{agent}: columns come packed and as tensors; send one"
+                )
+            columns, values = unpack_columns(m.columns, agent)
+            traj = AgentTrajectory(agent, m.policy_id, m.version, **columns)
+            if floats is not None:
+                floats.append(values)
+        else:
+            traj = AgentTrajectory(  # the columns spelt out: the door's hot path
+                agent,
+                m.policy_id,
+                m.version,
+                obs=from_tensor(m.obs, f"{agent}.{C.OBS}"),
+                actions=from_tensor(m.actions, f"{agent}.{C.ACTIONS}"),
+                logp=from_tensor(m.logp, f"{agent}.{C.LOGP}"),
+                rewards=from_tensor(m.rewards, f"{agent}.{C.REWARDS}"),
+                terminated=from_tensor(m.terminated, f"{agent}.{C.TERMINATED}"),
+                truncated=from_tensor(m.truncated, f"{agent}.{C.TRUNCATED}"),
+                success=from_tensor(m.success, f"{agent}.{C.SUCCESS}"),
+                last_obs=from_tensor(m.last_obs, f"{agent}.{C.LAST_OBS}"),
+            )
+            if floats is not None:
+                floats.extend(a for a in map(traj.column, FLOAT_COLUMNS) if a.dtype.kind == "f")
+        trajectories[agent] = traj
         outcome[agent] = m.outcome
     return Episode(msg.scene_id, msg.worker_id, trajectories, outcome)
 

@@ -129,9 +129,14 @@ class LearnerCore:
                 self.credits.skip(ep.worker_id, episode_index)  # its slot is used up
             self._grant()
             self._changed.notify_all()  # the trainer, and the weights streams: credit, pause
+        accepted: dict[str, list[int]] = {}  # worker -> [episodes, env steps]: one call each
         for (ep, _, _), result in zip(valid, results, strict=True):
             if result == "accepted":
-                self.metrics.episode(ep.worker_id, ep.num_steps)
+                n = accepted.setdefault(ep.worker_id, [0, 0])
+                n[0] += 1
+                n[1] += ep.num_steps
+        for worker_id, (episodes, steps) in accepted.items():
+            self.metrics.episode(worker_id, steps, episodes)
         if refused is not None:
             raise refused[2]
         return results

@@ -74,7 +74,8 @@ class CreditLedger:
         return sum(s.outstanding for s in self.streams.values())
 
     def reserved_steps(self) -> int:
-        return self.outstanding() * self.reserve
+        n = self.outstanding()
+        return n * self.reserve if n else 0  # the door asks per episode: skip the max
 
     # -- streams ------------------------------------------------------------
     def join(self, worker_id: str, next_index: int) -> int:

@@ -95,14 +95,12 @@ class LeaguePlay:
         league = self.league_of(episode.scene_id)
         seats = seats_played(episode, self.mapping)
         learning = frozenset(pid for pid, p in seats.items() if p == latest_id(pid))
-        scores = {}
-        for side in league.sides:
-            won = any(
-                traj.succeeded
-                for agent, traj in episode.trajectories.items()
-                if self.mapping.policy_for(agent, episode.scene_id) in side
-            )
-            scores.update({pid: float(won) for pid in side})
+        winners = {  # the policies of the agents that succeeded
+            self.mapping.policy_for(agent, episode.scene_id)
+            for agent, traj in episode.trajectories.items()
+            if traj.succeeded
+        }
+        scores = {pid: float(not winners.isdisjoint(side)) for side in league.sides for pid in side}
         league.record(Assignment(seats=seats, learning=learning), scores)
 
     def after_update(self, version: int, weights: Callable[[], dict[str, ActorWeights]]) -> None:

@@ -30,10 +30,11 @@ class RayMetrics:
             "mpo_eval_success_rate", "success against the scripted players", tag_keys=("agent",)
         )
 
-    def episode(self, worker_id: str, steps: int) -> None:
+    def episode(self, worker_id: str, steps: int, episodes: int = 1) -> None:
+        """``episodes`` accepted episodes of one worker, ``steps`` env steps in all."""
         tags = {"scene": worker_id}
         self.env_steps.inc(steps, tags=tags)
-        self.episodes.inc(1, tags=tags)
+        self.episodes.inc(episodes, tags=tags)
 
     def rejected(self, reason: str) -> None:
         self.rejects.inc(1, tags={"reason": reason})

@@ -10,13 +10,13 @@ from typing import Any, Protocol
 class MetricsSink(Protocol):
     """Where the core reports numbers (the Ray actor sends them to ``ray.util.metrics``)."""
 
-    def episode(self, worker_id: str, steps: int) -> None: ...
+    def episode(self, worker_id: str, steps: int, episodes: int = 1) -> None: ...
     def rejected(self, reason: str) -> None: ...
     def update(self, row: dict[str, Any], status: dict[str, Any]) -> None: ...
 
 
 class NoMetrics:
-    def episode(self, worker_id: str, steps: int) -> None:
+    def episode(self, worker_id: str, steps: int, episodes: int = 1) -> None:
         pass
 
     def rejected(self, reason: str) -> None:

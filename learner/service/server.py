@@ -37,7 +37,7 @@ from learner.contract.wire import WireError, decode_episode, parse_batch, parse_
 from learner.service.access import Access
 from learner.service.core import LearnerCore
 from learner.service.health import LearnerHealth
-from learner.service.validate import Rejected, all_finite
+from learner.service.validate import Rejected, finite
 from protos import mpo_pb2 as pb
 
 log = logging.getLogger(__name__)
@@ -87,16 +87,16 @@ class LearnerServicer:
         """A batch's episodes decoded, with their float columns found finite in one pass;
         ``None`` if any is too large, does not decode or holds a value that is not finite
         (``_push_one`` then takes them in turn, and refuses the first bad one)."""
-        items = []
+        items, floats = [], []
         for data in episodes:
             if len(data) > self.max_episode_bytes:
                 return None
             try:
                 msg = parse_episode(data)
-                items.append((decode_episode(msg), msg.incarnation, msg.episode_index))
+                items.append((decode_episode(msg, floats), msg.incarnation, msg.episode_index))
             except WireError:
                 return None
-        if not all_finite([ep for ep, _, _ in items]):
+        if not finite(floats):
             return None
         return items
 

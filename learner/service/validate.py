@@ -10,7 +10,7 @@ from learner.contract import columns as C
 from learner.contract.episode import Episode
 from learner.contract.mapping import PolicyMapping, PolicySpec
 from learner.contract.stats import SCRIPTED
-from learner.contract.wire import WireError
+from learner.contract.wire import FLOAT_COLUMNS, WireError
 
 MAX_EPISODE_STEPS = 100_000
 DTYPE = {name: np.dtype(name) for name in ("float32", "int64", "bool")}
@@ -86,20 +86,24 @@ def _expect(agent: str, name: str, a: np.ndarray, shape: tuple, dtype: str) -> N
         raise Rejected("bad_shape", f"{agent}.{name}: shape {a.shape}, expected {shape}")
 
 
-FLOAT_COLUMNS = (C.OBS, C.LAST_OBS, C.LOGP, C.REWARDS, C.ACTIONS)  # checked finite if float
-
-
 def all_finite(episodes: list[Episode]) -> bool:
     """Whether every float column of every episode holds only finite values: one pass
     over them all, for a batch (``validate_episode`` checks one episode's columns one by
     one, and says which is not finite)."""
-    arrays = [
-        a
-        for ep in episodes
-        for traj in ep.trajectories.values()
-        for a in (traj.column(name) for name in FLOAT_COLUMNS)
-        if a.dtype.kind == "f"
-    ]
+    return finite(
+        [
+            a
+            for ep in episodes
+            for traj in ep.trajectories.values()
+            for a in (traj.column(name) for name in FLOAT_COLUMNS)
+            if a.dtype.kind == "f"
+        ]
+    )
+
+
+def finite(arrays: list[np.ndarray]) -> bool:
+    """Whether every value of every array is finite (the float values of a batch, as
+    ``wire.decode_episode`` collects them)."""
     return not arrays or bool(np.isfinite(np.concatenate(arrays, axis=None)).all())
 
 

@@ -155,3 +155,123 @@ def test_rejected_at_the_door(tmp_path, mutate, reason):
     with pytest.raises(Rejected) as err:
         validate_episode(ep, core.problem.specs, core.problem.mapping, core.algo.version)
     assert err.value.reason == reason
+
+
+# -- packed columns (``Columns``) -------------------------------------------------------
+def _trajectory(discrete: bool, T: int = 5, obs_dim: int = 3, act_dim: int = 2):
+    from learner.contract.episode import AgentTrajectory
+
+    rng = np.random.default_rng(T)
+    ended = np.zeros(T, bool)
+    ended[-1] = True
+    return AgentTrajectory(
+        "a",
+        "p",
+        4,
+        obs=rng.standard_normal((T, obs_dim), dtype=np.float32),
+        actions=rng.integers(0, 3, T)
+        if discrete
+        else rng.standard_normal((T, act_dim), np.float32),
+        logp=rng.standard_normal((T, 1 if discrete else act_dim), dtype=np.float32),
+        rewards=rng.standard_normal(T, dtype=np.float32),
+        terminated=ended,
+        truncated=np.zeros(T, bool),
+        success=rng.integers(0, 2, T).astype(bool),
+        last_obs=rng.standard_normal(obs_dim, dtype=np.float32),
+    )
+
+
+@pytest.mark.parametrize("discrete", [True, False])
+def test_packed_columns_follow_the_layout_the_proto_documents(discrete):
+    from learner.contract.wire import pack_columns, unpack_columns
+
+    traj = _trajectory(discrete)
+    c = pb.Columns()
+    assert pack_columns(traj, c)
+    T, D = traj.obs.shape
+    assert (c.steps, c.obs_dim, c.logp_dim) == (T, D, traj.logp.shape[1])
+    assert c.action_dim == (0 if discrete else traj.actions.shape[1])
+    # the bytes, in mpo.proto's order, built by hand with the documented dtypes
+    order = ("actions", "obs", "last_obs", "logp", "rewards", "terminated", "truncated", "success")
+    dtype = {"actions": "<i8" if discrete else "<f4", "terminated": "u1", "truncated": "u1"}
+    expected = b"".join(
+        traj.column(n).astype(dtype.get(n, "u1" if n == "success" else "<f4")).tobytes()
+        for n in order
+    )
+    assert c.data == expected
+    back = pb.Columns.FromString(c.SerializeToString())
+    columns, floats = unpack_columns(back)
+    for name in order:
+        a, b = traj.column(name), columns[name]
+        np.testing.assert_array_equal(a, b)
+        assert a.dtype == b.dtype and a.shape == b.shape and not b.flags.owndata  # views
+    # every float value, in one array: the finiteness check of a batch reads only that
+    floats_expected = sum(traj.column(n).size for n in ("obs", "last_obs", "logp", "rewards"))
+    assert floats.size == floats_expected + (0 if discrete else traj.actions.size)
+
+
+def test_packed_episode_round_trip(tmp_path):
+    core = toy_core(tmp_path)
+    ep = toy_episodes(core, 1)[0]
+    msg = pb.Episode.FromString(encode_episode(ep, "inc", 7, packed=True).SerializeToString())
+    for m in msg.trajectories:  # one buffer each, no tensors
+        assert m.HasField("columns") and not any(m.HasField(n) for n in ("obs", "rewards"))
+    assert len(msg.SerializeToString()) < len(encode_episode(ep).SerializeToString())
+    floats = []
+    back = decode_episode(msg, floats)
+    assert len(floats) == len(ep.agents)  # one array of float values per trajectory
+    assert back.agents == ep.agents and back.outcome == ep.outcome
+    for agent in ep.agents:
+        a, b = ep.trajectories[agent], back.trajectories[agent]
+        assert (a.policy_id, a.version) == (b.policy_id, b.version)
+        for name in ("obs", "actions", "logp", "rewards", "terminated", "truncated", "success"):
+            np.testing.assert_array_equal(a.column(name), b.column(name))
+            assert a.column(name).dtype == b.column(name).dtype
+        np.testing.assert_array_equal(a.last_obs, b.last_obs)
+    validate_episode(back, core.problem.specs, core.problem.mapping, core.algo.version)
+
+
+def test_a_trajectory_that_does_not_fit_the_layout_travels_as_tensors(tmp_path):
+    core = toy_core(tmp_path)
+    ep = toy_episodes(core, 1)[0]
+    odd = ep.trajectories["walker_0"]
+    odd.obs = odd.obs.astype(np.float64)  # not the layout's float32
+    msg = encode_episode(ep, packed=True)
+    first, second = msg.trajectories
+    assert not first.HasField("columns") and first.obs.dtype == "float64"
+    assert second.HasField("columns")
+    with pytest.raises(Rejected) as err:  # the learner says what is wrong, as before
+        validate_episode(
+            decode_episode(msg), core.problem.specs, core.problem.mapping, core.algo.version
+        )
+    assert err.value.reason == "bad_dtype"
+
+
+def _columns(m: pb.Episode) -> pb.Columns:
+    return m.trajectories[0].columns
+
+
+def _packed_bool(m: pb.Episode, value: int) -> None:
+    c = _columns(m)
+    c.data = c.data[:-1] + bytes([value])  # success, at the last step
+
+
+@pytest.mark.parametrize(
+    "mutate, reason",
+    [
+        (lambda m: setattr(_columns(m), "data", _columns(m).data[:-1]), "bad_size"),
+        (lambda m: setattr(_columns(m), "data", _columns(m).data + b"\x00" * 4), "bad_size"),
+        (lambda m: setattr(_columns(m), "obs_dim", _columns(m).obs_dim + 1), "bad_size"),
+        (lambda m: setattr(_columns(m), "steps", 2**62), "bad_size"),
+        (lambda m: setattr(_columns(m), "logp_dim", -1), "bad_shape"),
+        (lambda m: _packed_bool(m, 2), "bad_bool"),
+        (lambda m: _set(m, 0, "obs", np.zeros((1, 3), np.float32)), "mixed_columns"),
+    ],
+)
+def test_packed_columns_that_do_not_decode(tmp_path, mutate, reason):
+    core = toy_core(tmp_path)
+    msg = encode_episode(toy_episodes(core, 1)[0], "inc", 0, packed=True)
+    mutate(msg)
+    with pytest.raises(WireError) as err:
+        decode_episode(msg)
+    assert err.value.reason == reason

@@ -172,3 +172,27 @@ def test_all_finite_finds_any_nan_or_infinity_in_a_batch(service):
     huge = next(iter(episodes[0].trajectories.values()))
     huge.rewards = np.full_like(huge.rewards, 3e38)  # finite, though their sum is not
     assert all_finite(episodes)
+
+
+def test_packed_episodes_in_a_batch_count_alike_and_a_nan_in_one_stops_there(service):
+    core, client, _ = service
+    episodes = toy_episodes(core, 6)
+    data = [  # packed and tensor episodes side by side in one batch
+        encode_episode(ep, "inc", i, packed=i % 2 == 0).SerializeToString()
+        for i, ep in enumerate(episodes)
+    ]
+    reply = client.push_batches([_batch(data[:4])])
+    assert (reply.accepted, reply.stale, reply.overflow) == (4, 0, 0)
+    assert core.status()["env_steps"] == sum(ep.num_steps for ep in episodes[:4])
+    bad = pb.Episode.FromString(data[4])  # packed: obs starts after the int64 actions
+    c = bad.trajectories[1].columns
+    at = 8 * c.steps + 4
+    c.data = c.data[:at] + np.float32(np.nan).tobytes() + c.data[at + 4 :]
+    data[4] = bad.SerializeToString()
+    with pytest.raises(grpc.RpcError) as err:
+        client.push_batches([_batch(data[4:])])
+    assert err.value.details().startswith("not_finite")
+    s = core.status()
+    assert s["episodes_buffered"] == 4 and s["rejected_by_reason"] == {"not_finite": 1}
+    assert s["workers"]["scene-0"]["next_episode_index"] == 4
+    assert counts_add_up(s)

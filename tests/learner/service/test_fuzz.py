@@ -1,8 +1,10 @@
 """Bad input at the door: 10,000 fuzzed episode messages, drawn by hypothesis from the
-categories below, go through a real gRPC channel on 127.0.0.1 into ``serve()`` over a
-training toy core, with a valid episode after every tenth. Each fuzzed message must end
-its call with the status its category calls for and one counted reason (which starts the
-status details); the valid ones must all be accepted and trained on while it happens.
+categories below (mutations of episodes whose columns travel as tensors, and of episodes
+whose columns travel packed, ``Columns``), go through a real gRPC channel on 127.0.0.1
+into ``serve()`` over a training toy core, with a valid episode after every tenth. Each
+fuzzed message must end its call with the status its category calls for and one counted
+reason (which starts the status details); the valid ones must all be accepted and trained
+on while it happens.
 
 The messages are drawn first (``derandomize``: the same 10,000 on every run), then sent
 one call each: a refused episode ends its call, so one call cannot carry two.
@@ -63,6 +65,7 @@ INVALID_REASONS = frozenset(
         "bad_action",
         "not_finite",
         "bad_episode_end",
+        "mixed_columns",
     }
 )
 
@@ -260,6 +263,106 @@ def _negative_scene(draw, m):
     return "bad_scene"
 
 
+# -- mutations of a packed message (``Columns``) -----------------------------------------
+def _packed(draw, m: pb.Episode) -> tuple[pb.AgentTrajectory, pb.Columns]:
+    traj = _traj(draw, m)
+    return traj, traj.columns
+
+
+def _layout(c: pb.Columns) -> dict[str, tuple[int, int]]:
+    """Byte offset and length of each column of a toy walker's ``Columns`` (Discrete)."""
+    T, D, K = c.steps, c.obs_dim, c.logp_dim
+    sizes = [("actions", 8 * T), ("obs", 4 * T * D), ("last_obs", 4 * D), ("logp", 4 * T * K)]
+    sizes += [("rewards", 4 * T), *((flag, T) for flag in FLAGS)]
+    out, at = {}, 0
+    for name, n in sizes:
+        out[name] = (at, n)
+        at += n
+    return out
+
+
+def _packed_bad_size(draw, m):
+    _, c = _packed(draw, m)
+    if draw(BOOLS):
+        c.data = c.data[: -draw(ints(1, len(c.data)))]
+    else:
+        c.data += draw(PADDING)
+    return "bad_size"
+
+
+def _packed_wrong_size(draw, m):
+    """A size that does not fit the bytes: other than the true one, or huge."""
+    _, c = _packed(draw, m)
+    field = draw(pick(("steps", "obs_dim", "logp_dim")))
+    true = getattr(c, field)
+    setattr(c, field, draw(st.one_of(ints(true + 1, 2**20), ints(2**40, 2**63 - 1))))
+    return "bad_size"
+
+
+def _packed_negative_size(draw, m):
+    _, c = _packed(draw, m)
+    setattr(c, draw(pick(("steps", "obs_dim", "action_dim", "logp_dim"))), draw(ints(-(2**63), -1)))
+    return "bad_shape"
+
+
+def _packed_bad_bool(draw, m):
+    _, c = _packed(draw, m)
+    start, n = _layout(c)[draw(pick(FLAGS))]
+    data = bytearray(c.data)
+    data[start + draw(ints(0, n - 1))] = draw(ints(2, 255))
+    c.data = bytes(data)
+    return "bad_bool"
+
+
+def _packed_not_finite(draw, m):
+    _, c = _packed(draw, m)
+    start, n = _layout(c)[draw(pick(FLOAT))]
+    bits = draw(ints(0x7F800000, 0x7FFFFFFF)) | (draw(BOOLS) << 31)
+    at = start + 4 * draw(ints(0, n // 4 - 1))
+    c.data = c.data[:at] + np.uint32(bits).view(np.float32).tobytes() + c.data[at + 4 :]
+    return "not_finite"
+
+
+def _packed_bad_action(draw, m):
+    _, c = _packed(draw, m)
+    start, n = _layout(c)["actions"]
+    at = start + 8 * draw(ints(0, n // 8 - 1))
+    c.data = c.data[:at] + np.int64(draw(OUT_OF_RANGE)).tobytes() + c.data[at + 8 :]
+    return "bad_action"
+
+
+def _packed_wrong_obs_dim(draw, m):
+    """Sizes and bytes that agree, for an observation the walker's policy does not take."""
+    _, c = _packed(draw, m)
+    T, at = c.steps, _layout(c)
+    obs_dim = draw(ints(0, 12).filter(lambda d: d != c.obs_dim))
+    start, _ = at["obs"]
+    rest, _ = at["logp"]
+    head, tail = c.data[:start], c.data[rest:]
+    c.obs_dim = obs_dim
+    c.data = head + bytes(4 * (T * obs_dim + obs_dim)) + tail
+    return "bad_shape"
+
+
+def _packed_and_tensors(draw, m):
+    traj, _ = _packed(draw, m)
+    to_tensor(np.zeros(3, np.float32), getattr(traj, draw(pick(COLUMNS))))
+    return "mixed_columns"
+
+
+PACKED_MUTATIONS = {
+    f.__name__.lstrip("_"): f
+    for f in (
+        _packed_bad_size,
+        _packed_wrong_size,
+        _packed_negative_size,
+        _packed_bad_bool,
+        _packed_not_finite,
+        _packed_bad_action,
+        _packed_wrong_obs_dim,
+        _packed_and_tensors,
+    )
+}
 MUTATIONS = {
     f.__name__.lstrip("_"): f
     for f in (
@@ -287,7 +390,7 @@ MUTATIONS = {
     )
 }
 RAW = ("truncated", "random_bytes", "too_large", "wrong_token")
-KINDS = (*MUTATIONS, *RAW)
+KINDS = (*MUTATIONS, *PACKED_MUTATIONS, *RAW)
 
 
 _TOKEN_TEXT = st.text(string.ascii_letters + string.digits + "-._~+/=", max_size=40)
@@ -300,17 +403,29 @@ WRONG_HEADERS = st.one_of(
 RANDOM_BYTES = st.binary(max_size=2048)
 
 
-def cases(templates: list[pb.Episode]) -> st.SearchStrategy[Case]:
-    """One fuzzed message: a kind, then a mutation of a template drawn from ``templates``."""
-    template = st.sampled_from(templates)
+def cases(templates: list[pb.Episode], packed: list[pb.Episode]) -> st.SearchStrategy[Case]:
+    """One fuzzed message: a kind, then a mutation of a template drawn from ``templates``
+    (columns as tensors) or, for the packed kinds, from ``packed`` (columns packed); the
+    raw kinds take either."""
+    tensors, packed_ones = st.sampled_from(templates), st.sampled_from(packed)
+    either = st.sampled_from(templates + packed)
 
     @st.composite
     def case(draw) -> Case:
         kind = draw(pick(KINDS))
         m = pb.Episode()
-        m.CopyFrom(draw(template))
-        if kind in MUTATIONS:
-            reason = MUTATIONS[kind](draw, m)
+        m.CopyFrom(
+            draw(
+                tensors
+                if kind in MUTATIONS
+                else packed_ones
+                if kind in PACKED_MUTATIONS
+                else either
+            )
+        )
+        mutate = MUTATIONS.get(kind) or PACKED_MUTATIONS.get(kind)
+        if mutate is not None:
+            reason = mutate(draw, m)
             return Case(kind, m.SerializeToString(), BAD, frozenset({reason}))
         data = m.SerializeToString()
         if kind == "truncated":  # cut inside a field, or between two (then a whole agent is gone)
@@ -334,7 +449,9 @@ def cases(templates: list[pb.Episode]) -> st.SearchStrategy[Case]:
     return case()
 
 
-def draw_cases(templates: list[pb.Episode], n: int, batch: int = 100) -> list[Case]:
+def draw_cases(
+    templates: list[pb.Episode], packed: list[pb.Episode], n: int, batch: int = 100
+) -> list[Case]:
     """``n`` cases, the same ones on every run, ``batch`` to a hypothesis example (one
     example each would spend most of the time in hypothesis's engine)."""
     drawn: list[Case] = []
@@ -347,7 +464,7 @@ def draw_cases(templates: list[pb.Episode], n: int, batch: int = 100) -> list[Ca
         phases=[Phase.generate],
         suppress_health_check=list(HealthCheck),
     )
-    @given(st.lists(cases(templates), min_size=batch, max_size=batch))
+    @given(st.lists(cases(templates, packed), min_size=batch, max_size=batch))
     def collect(batch_of_cases):
         drawn.extend(batch_of_cases)
 
@@ -375,7 +492,9 @@ def test_ten_thousand_fuzzed_messages_are_refused_while_the_learner_trains(tmp_p
     try:
         episodes = toy_episodes(core, 64, scene_id=0, seed=3)
         templates = [encode_episode(ep, "fuzz", 0) for ep in episodes]
-        fuzz = draw_cases(templates, FUZZED)
+        packed = [encode_episode(ep, "fuzz", 0, packed=True) for ep in episodes]
+        assert all(t.HasField("columns") for m in packed for t in m.trajectories)
+        fuzz = draw_cases(templates, packed, FUZZED)
         assert len(fuzz) == FUZZED
         kinds = Counter(c.kind for c in fuzz)
         assert set(kinds) == set(KINDS) and min(kinds.values()) >= 100, kinds
@@ -396,7 +515,7 @@ def test_ten_thousand_fuzzed_messages_are_refused_while_the_learner_trains(tmp_p
                     wrong.append((i, case.kind, err.code(), err.details()))
             if i % VALID_EVERY == VALID_EVERY - 1:
                 ep = episodes[valid % len(episodes)]
-                msg = encode_episode(ep, "valid", valid)
+                msg = encode_episode(ep, "valid", valid, packed=valid % 2 == 1)
                 for traj in msg.trajectories:
                     traj.version = core.algo.version  # acted by the current weights
                 reply = push(iter([msg.SerializeToString()]), metadata=GOOD, timeout=30)
