@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,17 @@ from learner.contract.players import (
 from learner.contract.seating import Assignment
 
 STATE_FORMAT = 1
+MAX_SEATINGS = 4096  # distinct seatings whose record() work is kept (then all forgotten)
+
+
+@dataclass(frozen=True)
+class _Seating:
+    """An assignment's players per side, the pairs of sides that play a game, and the
+    PFSP record each ordered pair (learner, opponent) books its games in."""
+
+    players: list[list[str]]
+    pairs: list[tuple[int, int]]
+    pfsp: dict[tuple[int, int], tuple[int, int, int]]
 
 
 # ------------------------------------------------------------------------------ assignment
@@ -93,6 +105,7 @@ class League:
                 self._ratings[scripted_id(pid)] = float(cfg.initial_rating)
         # PFSP win record: (learning side, opponent side, version) -> [score sum, games].
         self._record: dict[tuple[int, int, int], list[float]] = {}
+        self._seatings: dict[tuple, _Seating] = {}  # record()'s per-seating work, kept
 
     def _check_sides(self) -> None:
         if len(self._sides) < 2 or any(len(side) == 0 for side in self._sides):
@@ -238,32 +251,62 @@ class League:
         pair of opposing sides is one game scoring 0.5 + (score_A - score_B) / 2 for A; a
         side's rating is its players' mean, and each of them moves by the side's delta.
         Games against a snapshot evicted since the draw are skipped."""
+        seating = self._seating(assignment)
+        side_scores = [self._side_score(side, scores) for side in self._sides]
+        ratings = self._ratings
+        rated = [all(p in ratings for p in side) for side in seating.players]
+        team = [
+            math.fsum(ratings[p] for p in side) / len(side) if ok else 0.0
+            for side, ok in zip(seating.players, rated, strict=True)
+        ]
+        deltas = [0.0] * len(self._sides)
+        for a, b in seating.pairs:
+            if not (rated[a] and rated[b]):
+                continue
+            score_a = 0.5 + (side_scores[a] - side_scores[b]) / 2.0
+            delta = self.cfg.elo_k * (score_a - elo_expected(team[a], team[b]))
+            deltas[a] += delta
+            deltas[b] -= delta
+            for key, score in (
+                (seating.pfsp.get((a, b)), score_a),
+                (seating.pfsp.get((b, a)), 1.0 - score_a),
+            ):
+                if key is not None:
+                    entry = self._record.setdefault(key, [0.0, 0])
+                    entry[0] += score
+                    entry[1] += 1
+        for side, delta in zip(seating.players, deltas, strict=True):
+            for player in side:
+                if player in ratings:
+                    ratings[player] += delta
+
+    def _seating(self, assignment: Assignment) -> _Seating:
+        """What ``record`` needs of an assignment that does not change between episodes
+        seated alike: made once per seating (the few a league draws) and kept."""
+        key = (tuple(assignment.seats.get(pid, "") for pid in self._pids), assignment.learning)
+        seating = self._seatings.get(key)
+        if seating is not None:
+            return seating
         if set(assignment.seats) != set(self._pids):
             raise ValueError(
                 f"assignment seats {sorted(assignment.seats)}: expected {sorted(self._pids)}"
             )
-        side_scores = [self._side_score(side, scores) for side in self._sides]
         players = [[assignment.seats[pid] for pid in side] for side in self._sides]
-        rated = [all(self._is_rated(p) for p in side) for side in players]
-        team = [
-            math.fsum(self._ratings[p] for p in side) / len(side) if ok else 0.0
-            for side, ok in zip(players, rated, strict=True)
-        ]
-        deltas = [0.0] * len(self._sides)
-        for a in range(len(self._sides)):
-            for b in range(a + 1, len(self._sides)):
-                if not (rated[a] and rated[b]):
-                    continue
-                score_a = 0.5 + (side_scores[a] - side_scores[b]) / 2.0
-                delta = self.cfg.elo_k * (score_a - elo_expected(team[a], team[b]))
-                deltas[a] += delta
-                deltas[b] -= delta
-                self._book_pfsp(assignment, a, b, score_a)
-                self._book_pfsp(assignment, b, a, 1.0 - score_a)
-        for side, delta in zip(players, deltas, strict=True):
+        for side in players:
             for player in side:
-                if player in self._ratings:
-                    self._ratings[player] += delta
+                self._is_rated(player)  # a KeyError for an id this league never issued
+        pairs = [(a, b) for a in range(len(self._sides)) for b in range(a + 1, len(self._sides))]
+        pfsp = {}
+        for a, b in pairs:
+            for learner, opponent in ((a, b), (b, a)):
+                key_ = self._pfsp_key(assignment, learner, opponent)
+                if key_ is not None:
+                    pfsp[(learner, opponent)] = key_
+        seating = _Seating(players, pairs, pfsp)
+        if len(self._seatings) >= MAX_SEATINGS:
+            self._seatings.clear()
+        self._seatings[key] = seating
+        return seating
 
     def _side_score(self, side: tuple[str, ...], scores: Mapping[str, float]) -> float:
         missing = [pid for pid in side if pid not in scores]
@@ -277,26 +320,21 @@ class League:
             raise ValueError(f"scores: {list(side)} scored {value}, not in [0, 1]")
         return value
 
-    def _book_pfsp(
-        self,
-        assignment: Assignment,
-        learner: int,
-        opponent: int,
-        score: float,
-    ) -> None:
-        """Add one game to the PFSP record if ``learner`` learned against a snapshot."""
+    def _pfsp_key(
+        self, assignment: Assignment, learner: int, opponent: int
+    ) -> tuple[int, int, int] | None:
+        """The PFSP record a game of ``learner`` against ``opponent`` counts in: only if
+        ``learner`` learned against one snapshot version (else ``None``)."""
         if not all(pid in assignment.learning for pid in self._sides[learner]):
-            return
+            return None
         parsed = {parse_player(assignment.seats[pid]) for pid in self._sides[opponent]}
         kinds_versions = {(kind, version) for kind, _, version in parsed}
         if len(kinds_versions) != 1:
-            return
+            return None
         kind, version = kinds_versions.pop()
         if kind != "snapshot" or version is None:
-            return
-        entry = self._record.setdefault((learner, opponent, version), [0.0, 0])
-        entry[0] += score
-        entry[1] += 1
+            return None
+        return (learner, opponent, version)
 
     def _is_rated(self, player: str) -> bool:
         """True if ``player`` has a rating; False for a snapshot evicted since its draw.

@@ -107,14 +107,20 @@ class StackedGroup:
             )
         self.grad = torch.zeros_like(self.flat)
         self._views: dict[int, tuple[list[torch.Tensor], list[torch.Tensor]]] = {}
-        # Adam's parameters: one row per policy, so that each keeps its own step count
-        self.rows = [self.flat[p].requires_grad_() for p in range(len(actors))]
+        # Adam's state: one row per policy, so that each keeps its own step count
+        self.rows = [self.flat[p] for p in range(len(actors))]
+        self.grad_rows = [self.grad[p] for p in range(len(actors))]
         group = optims[0].param_groups[0]
-        self.adam = torch.optim.Adam(
-            self.rows, lr=group["lr"], betas=group["betas"], eps=group["eps"], fused=True
-        )
-        for row, actor, critic, optim in zip(self.rows, actors, critics, optims, strict=True):
-            self.adam.state[row] = _adam_row(optim, _params(actor, critic), row)
+        if group["weight_decay"] or group["amsgrad"] or group["maximize"]:
+            raise ValueError("the stacked update runs plain Adam (no weight decay or AMSGrad)")
+        self.lr, (self.beta1, self.beta2), self.eps = group["lr"], group["betas"], group["eps"]
+        states = [
+            _adam_row(optim, _params(actor, critic), row)
+            for row, actor, critic, optim in zip(self.rows, actors, critics, optims, strict=True)
+        ]
+        self.steps = [state["step"] for state in states]
+        self.exp_avg = [state["exp_avg"] for state in states]
+        self.exp_avg_sq = [state["exp_avg_sq"] for state in states]
 
     def views(self, a: int) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
         """The first ``a`` policies' parameters and gradients as [a, *shape] views of
@@ -199,13 +205,8 @@ class StackedGroup:
         assert steps == sorted(steps, reverse=True), "the policies with most steps first"
         data = _schedule(batches, orders, mb, max(steps))
         sums = torch.zeros(len(steps), len(TERMS), device=self.flat.device)
-        active = 0
         for k in range(max(steps)):
-            a = sum(s > k for s in steps)
-            if a != active:  # Adam steps the rows with a gradient only
-                for p, row in enumerate(self.rows):
-                    row.grad = self.grad[p] if p < a else None
-                active = a
+            a = sum(s > k for s in steps)  # Adam steps the first a rows only
             terms = self.gradients(a, {c: d[k, :a] for c, d in data.items()}, cfg, ent_coef)
             grad = self.grad[:a]
             if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
@@ -213,7 +214,7 @@ class StackedGroup:
                 _clip_rows(grad[:, self.actor_size :], cfg.max_grad_norm)
             else:
                 _clip_rows(grad, cfg.max_grad_norm)
-            self.adam.step()
+            self._adam(a)
             sums[:a] += terms
         means = (sums / torch.tensor(steps, device=sums.device).unsqueeze(-1)).tolist()
         stats = []
@@ -226,19 +227,42 @@ class StackedGroup:
             stats.append(out)
         return stats
 
+    def _adam(self, a: int) -> None:
+        """``torch.optim.Adam(fused=True).step()`` of the first ``a`` rows, without its
+        per-call bookkeeping: the same two kernels (the step counts, then the fused update)
+        on the same tensors."""
+        steps = self.steps[:a]
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(
+            self.rows[:a],
+            self.grad_rows[:a],
+            self.exp_avg[:a],
+            self.exp_avg_sq[:a],
+            [],
+            steps,
+            amsgrad=False,
+            lr=self.lr,
+            beta1=self.beta1,
+            beta2=self.beta2,
+            weight_decay=0.0,
+            eps=self.eps,
+            maximize=False,
+            grad_scale=None,
+            found_inf=None,
+        )
+
     def write_back(self) -> None:
         """The stacked parameters and Adam state into each policy's modules and optimiser."""
         with torch.no_grad():
-            for row, actor, critic, optim in zip(
-                self.rows, self.actors, self.critics, self.optims, strict=True
+            for p, (actor, critic, optim) in enumerate(
+                zip(self.actors, self.critics, self.optims, strict=True)
             ):
-                state = self.adam.state[row]
-                step = float(state["step"])
+                step = float(self.steps[p])
                 for param, value, m, v in zip(
                     _params(actor, critic),
-                    self.split(row),
-                    self.split(state["exp_avg"]),
-                    self.split(state["exp_avg_sq"]),
+                    self.split(self.rows[p]),
+                    self.split(self.exp_avg[p]),
+                    self.split(self.exp_avg_sq[p]),
                     strict=True,
                 ):
                     param.copy_(value)
