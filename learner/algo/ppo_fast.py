@@ -12,10 +12,12 @@ Per policy, everything is what the plain loop does:
   epoch), and policy p's k-th step is on its own k-th minibatch. A policy with fewer
   minibatches than others of its group sits its last steps out: rows are ordered by step
   count, so the policies still training are always a prefix ``[:a]``;
-- the same loss, ``surrogate_loss`` and ``value_loss`` with one value per policy, whose
-  sum is differentiated (each policy's parameters get only its own loss's gradient);
+- the same loss, ``surrogate_loss`` and ``value_loss`` with one value per policy, and its
+  gradient as autograd would give it, written out (``ppo_loss.surrogate_loss_grad``,
+  ``value_loss_grad``, and the heads' chain rules here; each policy's parameters get only
+  its own loss's gradient);
 - the gradient-norm clip per policy, actor and critic apart or jointly (``ppo.grad_clip``);
-- Adam per policy with its own step count (torch's fused Adam, a row per policy).
+- Adam per policy with its own step count (torch's fused Adam kernel, a row per policy).
 
 The parameters and Adam's moments are copied in from the policies' modules and optimisers
 before the epochs and back after, so the plain path and checkpoints see the usual state.
@@ -30,7 +32,7 @@ import numpy as np
 import torch
 
 from learner.algo.networks import Actor, Critic
-from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
+from learner.algo.ppo_loss import explained_variance, surrogate_loss_grad, value_loss_grad
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig
 
@@ -147,9 +149,9 @@ class StackedGroup:
         [a, mb, ...], into ``grad[:a]``; returns the terms [a, 5] (``TERMS``).
 
         The networks' passes are written out (``_forward``, ``_backward``: per layer the
-        products autograd would do, without its graph); autograd differentiates the loss
-        with respect to the networks' outputs (and the log-std) only, so that the loss is
-        ``surrogate_loss`` and ``value_loss`` themselves."""
+        products autograd would do, without its graph), and so is the loss's gradient with
+        respect to the networks' outputs (and the log-std): ``_loss``. No autograd graph
+        is built."""
         params, grads = self.views(a)
         actor, critic = params[: self.n_actor], params[self.n_actor :]
         actor_grads, critic_grads = grads[: self.n_actor], grads[self.n_actor :]
@@ -159,36 +161,35 @@ class StackedGroup:
             actor_grads = [t for i, t in enumerate(actor_grads) if i != self.log_std_at]
         out, actor_inputs = _forward(data[C.OBS], actor)
         values, critic_inputs = _forward(data[C.CRITIC_OBS], critic)
-        heads = [out.requires_grad_(), values.requires_grad_()]
-        if not self.discrete:
-            heads.append(params[self.log_std_at].clone().requires_grad_())
-        with torch.enable_grad():
-            loss, terms = self._loss(heads, data, cfg, ent_coef)
-            d_out, d_values, *d_log_std = torch.autograd.grad(loss.sum(), heads)
+        log_std = None if self.discrete else params[self.log_std_at]
+        terms, d_out, d_values, d_log_std = self._loss(out, values, log_std, data, cfg, ent_coef)
         _backward(d_out, actor, actor_inputs, actor_grads)
         _backward(d_values, critic, critic_inputs, critic_grads)
-        if d_log_std:
-            log_std_grad.copy_(d_log_std[0])
+        if d_log_std is not None:
+            log_std_grad.copy_(d_log_std)
         return terms
 
-    def _loss(self, heads: list[torch.Tensor], data, cfg: PPOConfig, ent_coef: float):
-        """The losses [a] and the terms [a, 5] from the networks' outputs ``heads``: the
-        actor's [a, mb, K] (logits or means), the critic's values [a, mb, 1] and, for the
-        Gaussian, the log-std [a, K]."""
-        out, values = heads[:2]
+    def _loss(self, out, values, log_std, data, cfg: PPOConfig, ent_coef: float):
+        """The terms [a, 5] of the losses and the losses' gradients with respect to the
+        networks' outputs: the actor's ``out`` [a, mb, K] (logits or means), the critic's
+        ``values`` [a, mb, 1] and, for the Gaussian, ``log_std`` [a, K] (else ``None``).
+        The loss is ``minibatch_loss``'s, differentiated by hand (``ppo_loss``'s
+        ``*_grad``); the equivalence tests hold it to autograd's."""
         adv = data[C.ADVANTAGES]
         if cfg.norm_adv and adv.shape[-1] > 1:
             adv = (adv - adv.mean(-1, keepdim=True)) / (adv.std(-1, keepdim=True) + 1e-8)
         if self.discrete:
-            logp, entropy = _categorical(out, data[C.ACTIONS])
+            logp, entropy, head_grad = _categorical(out, data[C.ACTIONS])
         else:
-            logp, entropy = _gaussian(out, heads[2], data[C.ACTIONS])
-        pg_loss, pg_stats = surrogate_loss(logp, data[C.LOGP], adv, cfg.eps(), cfg.ratio_mode)
-        v_loss = value_loss(values.squeeze(-1), data[C.RETURNS])
+            logp, entropy, head_grad = _gaussian(out, log_std, data[C.ACTIONS])
+        pg_loss, pg_stats, d_logp = surrogate_loss_grad(
+            logp, data[C.LOGP], adv, cfg.eps(), cfg.ratio_mode
+        )
+        v_loss, d_values = value_loss_grad(values.squeeze(-1), data[C.RETURNS])
         ent = entropy.mean(-1)
-        loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
         terms = [pg_loss, v_loss, ent, pg_stats["approx_kl"], pg_stats["clipfrac"]]
-        return loss, torch.stack(terms, -1).detach()
+        d_out, d_log_std = head_grad(d_logp, ent_coef)
+        return torch.stack(terms, -1), d_out, (cfg.vf_coef * d_values).unsqueeze(-1), d_log_std
 
     # -- the epochs -------------------------------------------------------------
     def train(
@@ -349,19 +350,42 @@ def _backward(
 
 def _gaussian(mean: torch.Tensor, log_std: torch.Tensor, actions: torch.Tensor):
     """``Actor.log_prob`` of the diagonal Gaussian, stacked: logp [a, B, K], entropy [a, B]
-    (``torch.distributions.Normal``'s formulas, the log-std clamped as there)."""
-    log_std = log_std.clamp(-5.0, 2.0).unsqueeze(1)
-    z = (actions - mean) / log_std.exp()
-    logp = -0.5 * z * z - log_std - LOG_SQRT_2PI
-    entropy = (0.5 + LOG_SQRT_2PI + log_std).sum(-1).expand(mean.shape[:-1])
-    return logp, entropy
+    (``torch.distributions.Normal``'s formulas, the log-std clamped as there), and the
+    chain rule from d loss / d logp (and the entropy's coefficient) to the mean's and the
+    log-std's gradients."""
+    clamped = log_std.clamp(-5.0, 2.0)
+    ls = clamped.unsqueeze(1)
+    std = ls.exp()
+    z = (actions - mean) / std
+    logp = -0.5 * z * z - ls - LOG_SQRT_2PI
+    entropy = (0.5 + LOG_SQRT_2PI + ls).sum(-1).expand(mean.shape[:-1])
+    unbound = (log_std >= -5.0) & (log_std <= 2.0)
+
+    def head_grad(d_logp: torch.Tensor, ent_coef: float):
+        # entropy: mean over the minibatch of a sum over K of the log-std, so 1 per entry
+        d_ls = (d_logp * (z * z - 1.0)).sum(1) - ent_coef
+        return d_logp * z / std, d_ls * unbound
+
+    return logp, entropy, head_grad
 
 
 def _categorical(logits: torch.Tensor, actions: torch.Tensor):
-    """``Actor.log_prob`` of the categorical, stacked: logp [a, B, 1], entropy [a, B]."""
+    """``Actor.log_prob`` of the categorical, stacked: logp [a, B, 1], entropy [a, B], and
+    the chain rule from d loss / d logp (and the entropy's coefficient) to the logits'
+    gradient."""
     logp_all = torch.log_softmax(logits, -1)
-    logp = logp_all.gather(-1, actions.long().unsqueeze(-1))
-    return logp, -(logp_all.exp() * logp_all).sum(-1)
+    index = actions.long().unsqueeze(-1)
+    logp = logp_all.gather(-1, index)
+    p = logp_all.exp()
+    entropy = -(p * logp_all).sum(-1)
+
+    def head_grad(d_logp: torch.Tensor, ent_coef: float):
+        # log_softmax: onehot - p; entropy H = -sum p log p: dH/dz = -p (log p + H)
+        d = p * (logp_all + entropy.unsqueeze(-1)) * (ent_coef / logits.shape[1])
+        d -= p * d_logp
+        return d.scatter_add_(-1, index, d_logp), None
+
+    return logp, entropy, head_grad
 
 
 def _clip_rows(grad: torch.Tensor, max_norm: float) -> None:

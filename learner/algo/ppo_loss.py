@@ -65,3 +65,59 @@ def explained_variance(values, returns) -> float:
     """1 - Var(returns - V) / Var(returns); nan when the returns do not vary."""
     var = float(returns.var())
     return float("nan") if var == 0 else 1.0 - float((returns - values).var()) / var
+
+
+# -- the gradients, written out (the stacked update's, ``ppo_fast``) --------------------
+def _min_weight(unclipped: torch.Tensor, clipped: torch.Tensor, inside: torch.Tensor):
+    """The share of ``min(unclipped, clipped)``'s gradient that reaches the ratio (or
+    difference) it was computed from, as autograd passes it: all through the smaller side,
+    half through each on a tie, and through the clipped side only where the clamp did not
+    bind (its bounds included)."""
+    to_unclipped = (unclipped < clipped).to(unclipped.dtype) + 0.5 * (unclipped == clipped)
+    return to_unclipped + (1.0 - to_unclipped) * inside
+
+
+def surrogate_loss_grad(
+    logp: torch.Tensor,
+    logp_old: torch.Tensor,
+    adv: torch.Tensor,
+    eps: float,
+    mode: str = "ratio",
+) -> tuple[torch.Tensor, dict[str, torch.Tensor], torch.Tensor]:
+    """``surrogate_loss``'s loss and statistics, and the loss's gradient with respect to
+    ``logp`` [..., B, K] (each leading index its own loss), without autograd."""
+    if mode == "ratio":
+        diff = logp.sum(-1) - logp_old.sum(-1)
+        log_ratio = diff.clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+        ratio = log_ratio.exp()
+        unclipped = ratio * adv
+        clipped = ratio.clamp(1.0 - eps, 1.0 + eps) * adv
+        loss = -torch.min(unclipped, clipped).mean(-1)
+        clipfrac = ((ratio - 1.0).abs() > eps).float().mean(-1)
+        inside = (ratio >= 1.0 - eps) & (ratio <= 1.0 + eps)
+        d_ratio = _min_weight(unclipped, clipped, inside) * adv * (-1.0 / adv.shape[-1])
+        unbound = (diff >= -LOG_RATIO_LIMIT) & (diff <= LOG_RATIO_LIMIT)
+        d_logp = (d_ratio * ratio * unbound).unsqueeze(-1).expand_as(logp)
+    elif mode == "difference":
+        p = logp.clamp(max=LOGP_MAX).exp()
+        diff = p - logp_old.clamp(max=LOGP_MAX).exp()
+        a = adv.unsqueeze(-1)
+        unclipped = diff * a
+        clipped = diff.clamp(-eps, eps) * a
+        loss = -torch.min(unclipped, clipped).mean((-2, -1))
+        clipfrac = (diff.abs() > eps).float().mean((-2, -1))
+        log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+        inside = (diff >= -eps) & (diff <= eps)
+        scale = -1.0 / (diff.shape[-2] * diff.shape[-1])
+        d_diff = _min_weight(unclipped, clipped, inside) * a * scale
+        d_logp = d_diff * p * (logp <= LOGP_MAX)
+    else:
+        raise ValueError(f"ratio_mode: unknown {mode!r}")
+    approx_kl = ((log_ratio.exp() - 1.0) - log_ratio).mean(-1)
+    return loss, {"approx_kl": approx_kl, "clipfrac": clipfrac}, d_logp
+
+
+def value_loss_grad(values: torch.Tensor, returns: torch.Tensor):
+    """``value_loss`` and its gradient with respect to ``values``."""
+    err = values - returns
+    return 0.5 * err.pow(2).mean(-1), err * (1.0 / err.shape[-1])

@@ -76,3 +76,55 @@ def test_explained_variance():
     assert explained_variance(torch.tensor([1.0, 2.0, 3.0]), torch.tensor([1.0, 2.0, 3.0])) == 1.0
     ev = explained_variance(torch.zeros(4), torch.tensor([1.0, -1.0, 1.0, -1.0]))
     assert ev == pytest.approx(0.0)
+
+
+def _edge_logps(mode: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """[2 policies, 12 steps, K = 2] log-probs whose ratios (or differences) sit inside the
+    clip, outside it, exactly on its bounds, beyond the log-ratio limit and above LOGP_MAX,
+    with advantages of both signs and some exactly zero."""
+    from learner.algo.ppo_loss import LOG_RATIO_LIMIT, LOGP_MAX
+
+    g = torch.Generator().manual_seed(3)
+    old = torch.randn(2, 12, 2, generator=g) - 1.0
+    new = old + 0.3 * torch.randn(2, 12, 2, generator=g)
+    eps = 0.2
+    if mode == "ratio":  # a log-ratio of exactly log(1 + eps), and one beyond the limit
+        new[0, 0] = old[0, 0] + torch.tensor([math.log(1 + eps), 0.0])
+        new[0, 1] = old[0, 1] + torch.tensor([LOG_RATIO_LIMIT + 5.0, 0.0])
+        new[1, 2] = old[1, 2] - torch.tensor([LOG_RATIO_LIMIT + 5.0, 0.0])
+    else:  # a difference of exactly eps, and densities above e^LOGP_MAX
+        new[0, 0, 0] = torch.log(old[0, 0, 0].exp() + eps)
+        new[0, 1] = LOGP_MAX + 1.0
+        new[1, 2, 1] = LOGP_MAX
+    adv = torch.randn(2, 12, generator=g)
+    adv[0, 3] = 0.0
+    adv[1, 0] = 0.0
+    return new, old, adv
+
+
+@pytest.mark.parametrize("mode", ["ratio", "difference"])
+def test_hand_written_surrogate_gradient_is_autograds(mode):
+    from learner.algo.ppo_loss import surrogate_loss_grad
+
+    new, old, adv = _edge_logps(mode)
+    logp = new.clone().requires_grad_()
+    want_loss, want_stats = surrogate_loss(logp, old, adv, 0.2, mode)
+    (want_grad,) = torch.autograd.grad(want_loss.sum(), logp)
+    loss, stats, grad = surrogate_loss_grad(new, old, adv, 0.2, mode)
+    torch.testing.assert_close(loss, want_loss.detach(), atol=1e-6, rtol=1e-6)
+    for name in ("approx_kl", "clipfrac"):
+        torch.testing.assert_close(stats[name], want_stats[name], atol=1e-6, rtol=1e-6)
+    torch.testing.assert_close(grad, want_grad, atol=1e-6, rtol=1e-6)
+    assert (want_grad == 0).any() and (want_grad != 0).any()  # clipped and unclipped steps
+
+
+def test_hand_written_value_gradient_is_autograds():
+    from learner.algo.ppo_loss import value_loss, value_loss_grad
+
+    values = torch.randn(2, 9).requires_grad_()
+    returns = torch.randn(2, 9)
+    want = value_loss(values, returns)
+    (want_grad,) = torch.autograd.grad(want.sum(), values)
+    loss, grad = value_loss_grad(values.detach(), returns)
+    torch.testing.assert_close(loss, want.detach())
+    torch.testing.assert_close(grad, want_grad)
