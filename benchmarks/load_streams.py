@@ -108,20 +108,36 @@ def invalid_messages(template: bytes) -> dict[str, bytes]:
         return m.SerializeToString()
 
     def nan_obs(m):
-        obs = m.trajectories[0].obs
-        obs.data = np.full(len(obs.data) // 4, np.nan, np.float32).tobytes()
+        t = m.trajectories[0]
+        if t.HasField("columns"):  # packed: obs follows the actions (wire.Columns)
+            c = t.columns
+            start = 4 * c.steps * c.action_dim if c.action_dim else 8 * c.steps
+            n = c.steps * c.obs_dim
+            nan = np.full(n, np.nan, np.float32).tobytes()
+            c.data = c.data[:start] + nan + c.data[start + 4 * n :]
+        else:
+            t.obs.data = np.full(len(t.obs.data) // 4, np.nan, np.float32).tobytes()
+
+    def short(m):
+        t = m.trajectories[0]
+        (t.columns if t.HasField("columns") else t.obs).data = b"\0" * 5
 
     return {
         "not_finite": mutated(nan_obs),
         "future_version": mutated(lambda m: setattr(m.trajectories[0], "version", 10**12)),
         "unknown_policy": mutated(lambda m: setattr(m.trajectories[1], "policy_id", "nobody")),
-        "bad_size": mutated(lambda m: setattr(m.trajectories[0].obs, "data", b"\0" * 5)),
+        "bad_size": mutated(short),
         "undecodable": template[: len(template) // 2],
         "too_large": mutated(
             lambda m: setattr(m.trajectories[0], "outcome", "x" * (MAX_EPISODE_BYTES + 1))
         ),
         "unauthenticated": template,
     }
+
+
+def _steps(t: pb.AgentTrajectory) -> int:
+    """A trajectory's steps, packed (``Columns``) or as tensors."""
+    return t.columns.steps if t.HasField("columns") else t.rewards.shape[0]
 
 
 # -- the pushers --------------------------------------------------------------
@@ -156,7 +172,7 @@ class Stream:
         self.metadata, self.wrong_metadata = metadata, wrong_metadata
         self.episodes = [pb.Episode.FromString(t) for t in templates]
         # env steps of each, as Episode.num_steps counts them: the longest trajectory
-        self.steps = [max(t.rewards.shape[0] for t in m.trajectories) for m in self.episodes]
+        self.steps = [max(map(_steps, m.trajectories)) for m in self.episodes]
         incarnation = f"{os.getpid()}-{index}"
         for m in self.episodes:
             m.worker_id, m.incarnation = self.worker_id, incarnation
@@ -375,7 +391,9 @@ def recorded_episodes(core, n: int) -> list[bytes]:
 
     runner = SceneRunner(envs.make(TOY), core.problem.mapping, 0, seed=0, worker_id="load")
     runner.set_weights(core.algo.actor_weights(), core.algo.version)
-    return [encode_episode(runner.run_episode(), packed=True).SerializeToString() for _ in range(n)]
+    return [  # packed, as scene workers send them
+        encode_episode(runner.run_episode(), packed=True).SerializeToString() for _ in range(n)
+    ]
 
 
 def run(
