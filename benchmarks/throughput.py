@@ -342,8 +342,9 @@ def _samples(row: dict[str, Any]) -> dict[str, float]:
     return {k.split("/")[0]: v for k, v in row.items() if k.endswith("/losses/samples")}
 
 
-def measure_train(scenes: int, seconds: float, seed: int) -> dict[str, Any]:
-    cfg = usv_cfg(seed=seed, scenes=scenes, steps=10**9)
+def measure_train(scenes: int, seconds: float, seed: int, threads: int = 1) -> dict[str, Any]:
+    runtime = {"learner_threads": threads}  # the learner's torch threads (runtime.learner_threads)
+    cfg = usv_cfg(seed=seed, scenes=scenes, steps=10**9, runtime=runtime)
     # the window opens after the first update: the pipeline is full and has turned once
     polls, startup, rows, workers = run_job(cfg, seconds, poll=0.1, warm_version=1)
     # place each update on this clock: it ended at offset + row["time"] (time since the
@@ -1008,7 +1009,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--round-steps", type=int, default=TrainConfig().steps_per_round)
     parser.add_argument("--update-repeats", type=int, default=2)
     parser.add_argument("--device", default="cpu", help="torch device of update: cpu, cuda[:N]")
-    parser.add_argument("--torch-threads", type=int, default=1, help="torch threads of update")
+    parser.add_argument(
+        "--torch-threads",
+        type=int,
+        default=1,
+        help="torch threads of update, and of train's learner (runtime.learner_threads)",
+    )
     parser.add_argument("--broadcast-repeats", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=10_000, help="ingest")
     parser.add_argument("--streams", type=int, default=4, help="ingest")
@@ -1103,7 +1109,14 @@ def main(argv: list[str] | None = None) -> int:
                 results["train"] = [
                     {
                         "scenes": m,
-                        **_guard(f"train M={m}", measure_train, m, args.seconds, args.seed),
+                        **_guard(
+                            f"train M={m}",
+                            measure_train,
+                            m,
+                            args.seconds,
+                            args.seed,
+                            args.torch_threads,
+                        ),
                     }
                     for m in args.train_scenes
                 ]

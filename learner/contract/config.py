@@ -212,6 +212,9 @@ class RuntimeConfig:
     # buffer_full notice and episodes that find the buffer full are refused (overflow)
     credits: bool = True
     learner_gpus: float = 0.0  # GPUs of the learner actor (its torch device becomes cuda)
+    # torch threads of the update on CPU (the learner actor and each rank): 1 leaves the
+    # other cores to the scene workers; more where the machine has cores to spare
+    learner_threads: int = 1
     # processes the PPO update is spread over (learner/service/ranks.py, data parallel with
     # torch.distributed): the learner actor and learner_ranks - 1 helper actors, each with
     # learner_gpus GPUs; 1: the update in the learner actor alone
@@ -237,6 +240,10 @@ class RuntimeConfig:
             raise ConfigError(f"runtime.max_calls: must be within [8, 65536], got {self.max_calls}")
         _positive("runtime.buffer_rounds", self.buffer_rounds)
         _non_negative("runtime.learner_gpus", self.learner_gpus)
+        if not 1 <= self.learner_threads <= 1024:
+            raise ConfigError(
+                f"runtime.learner_threads: must be within [1, 1024], got {self.learner_threads}"
+            )
         if not 1 <= self.learner_ranks <= 1024:
             raise ConfigError(
                 f"runtime.learner_ranks: must be within [1, 1024], got {self.learner_ranks}"

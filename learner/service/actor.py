@@ -31,8 +31,9 @@ class LearnerActor:
     ):
         import torch
 
-        torch.set_num_threads(1 if device == "cpu" else torch.get_num_threads())
         self.cfg = TrainConfig.from_dict(cfg_dict)
+        if device == "cpu":
+            torch.set_num_threads(self.cfg.runtime.learner_threads)
         problem = build_problem(self.cfg)
         algo = make_algorithm(self.cfg, problem.specs, problem.mapping, device)
         run = RunDir(run_dir)

@@ -105,8 +105,9 @@ class RankActor:
     started from rank 0's state."""
 
     def __init__(self, cfg_dict: dict[str, Any], device: str, state: dict[str, Any]):
-        torch.set_num_threads(1 if device == "cpu" else torch.get_num_threads())
         cfg = TrainConfig.from_dict(cfg_dict)
+        if device == "cpu":
+            torch.set_num_threads(cfg.runtime.learner_threads)
         problem = build_problem(cfg)
         self.device = device
         self.algo = make_algorithm(cfg, problem.specs, problem.mapping, device)

@@ -43,6 +43,7 @@ def test_bad_flags(argv, field, tmp_path, capsys):
         ("ppo: {gamma: 1.5}", "ppo.gamma"),
         ("runtime: {autoscale_min: 3, autoscale_max: 1}", "runtime.autoscale_min"),
         ("runtime: {max_calls: 4}", "runtime.max_calls"),
+        ("runtime: {learner_threads: 0}", "runtime.learner_threads"),
     ],
 )
 def test_bad_config_file(yaml_text, field, tmp_path, capsys):
