@@ -33,27 +33,42 @@ def surrogate_loss(
     """Clipped policy loss. ``logp``, ``logp_old``: [..., B, K] per action dimension
     (K = 1 for Discrete); ``adv``: [..., B]. Returns the loss [...] and statistics
     (``approx_kl``, ``clipfrac``) as in CleanRL."""
+    loss, clipfrac, log_ratio, _ = _surrogate(logp, logp_old, adv, eps, mode)
+    with torch.no_grad():
+        approx_kl = _approx_kl(log_ratio)
+    return loss, {"approx_kl": approx_kl.detach(), "clipfrac": clipfrac.detach()}
+
+
+def _surrogate(logp, logp_old, adv, eps: float, mode: str):
+    """The loss [...], clipfrac [...], the clamped log-ratio [..., B], and what the loss's
+    gradient needs: ``(sum of log-ratios before the clamp, ratio, unclipped, clipped)``
+    [..., B] each in ``ratio`` mode, ``(p, diff, adv [..., B, 1], unclipped, clipped)``
+    [..., B, K] in ``difference`` mode."""
     if mode == "ratio":
-        log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+        diff = logp.sum(-1) - logp_old.sum(-1)
+        log_ratio = diff.clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
         ratio = log_ratio.exp()
         unclipped = ratio * adv
         clipped = ratio.clamp(1.0 - eps, 1.0 + eps) * adv
         loss = -torch.min(unclipped, clipped).mean(-1)
         clipfrac = ((ratio - 1.0).abs() > eps).float().mean(-1)
-    elif mode == "difference":
-        diff = logp.clamp(max=LOGP_MAX).exp() - logp_old.clamp(max=LOGP_MAX).exp()
+        return loss, clipfrac, log_ratio, (diff, ratio, unclipped, clipped)
+    if mode == "difference":
+        p = logp.clamp(max=LOGP_MAX).exp()
+        diff = p - logp_old.clamp(max=LOGP_MAX).exp()
         a = adv.unsqueeze(-1)
         unclipped = diff * a
         clipped = diff.clamp(-eps, eps) * a
         loss = -torch.min(unclipped, clipped).mean((-2, -1))
         clipfrac = (diff.abs() > eps).float().mean((-2, -1))
         log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
-    else:
-        raise ValueError(f"ratio_mode: unknown {mode!r}")
-    with torch.no_grad():
-        # http://joschu.net/blog/kl-approx.html, the estimator CleanRL logs
-        approx_kl = ((log_ratio.exp() - 1.0) - log_ratio).mean(-1)
-    return loss, {"approx_kl": approx_kl.detach(), "clipfrac": clipfrac.detach()}
+        return loss, clipfrac, log_ratio, (p, diff, a, unclipped, clipped)
+    raise ValueError(f"ratio_mode: unknown {mode!r}")
+
+
+def _approx_kl(log_ratio: torch.Tensor) -> torch.Tensor:
+    """http://joschu.net/blog/kl-approx.html, the estimator CleanRL logs."""
+    return ((log_ratio.exp() - 1.0) - log_ratio).mean(-1)
 
 
 def value_loss(values: torch.Tensor, returns: torch.Tensor) -> torch.Tensor:
@@ -86,35 +101,20 @@ def surrogate_loss_grad(
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor], torch.Tensor]:
     """``surrogate_loss``'s loss and statistics, and the loss's gradient with respect to
     ``logp`` [..., B, K] (each leading index its own loss), without autograd."""
+    loss, clipfrac, log_ratio, parts = _surrogate(logp, logp_old, adv, eps, mode)
     if mode == "ratio":
-        diff = logp.sum(-1) - logp_old.sum(-1)
-        log_ratio = diff.clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
-        ratio = log_ratio.exp()
-        unclipped = ratio * adv
-        clipped = ratio.clamp(1.0 - eps, 1.0 + eps) * adv
-        loss = -torch.min(unclipped, clipped).mean(-1)
-        clipfrac = ((ratio - 1.0).abs() > eps).float().mean(-1)
+        diff, ratio, unclipped, clipped = parts
         inside = (ratio >= 1.0 - eps) & (ratio <= 1.0 + eps)
         d_ratio = _min_weight(unclipped, clipped, inside) * adv * (-1.0 / adv.shape[-1])
         unbound = (diff >= -LOG_RATIO_LIMIT) & (diff <= LOG_RATIO_LIMIT)
         d_logp = (d_ratio * ratio * unbound).unsqueeze(-1).expand_as(logp)
-    elif mode == "difference":
-        p = logp.clamp(max=LOGP_MAX).exp()
-        diff = p - logp_old.clamp(max=LOGP_MAX).exp()
-        a = adv.unsqueeze(-1)
-        unclipped = diff * a
-        clipped = diff.clamp(-eps, eps) * a
-        loss = -torch.min(unclipped, clipped).mean((-2, -1))
-        clipfrac = (diff.abs() > eps).float().mean((-2, -1))
-        log_ratio = (logp.sum(-1) - logp_old.sum(-1)).clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+    else:
+        p, diff, a, unclipped, clipped = parts
         inside = (diff >= -eps) & (diff <= eps)
         scale = -1.0 / (diff.shape[-2] * diff.shape[-1])
         d_diff = _min_weight(unclipped, clipped, inside) * a * scale
         d_logp = d_diff * p * (logp <= LOGP_MAX)
-    else:
-        raise ValueError(f"ratio_mode: unknown {mode!r}")
-    approx_kl = ((log_ratio.exp() - 1.0) - log_ratio).mean(-1)
-    return loss, {"approx_kl": approx_kl, "clipfrac": clipfrac}, d_logp
+    return loss, {"approx_kl": _approx_kl(log_ratio), "clipfrac": clipfrac}, d_logp
 
 
 def value_loss_grad(values: torch.Tensor, returns: torch.Tensor):
