@@ -285,7 +285,7 @@ class League:
         seated alike: made once per seating (the few a league draws) and kept."""
         key = (tuple(assignment.seats.get(pid, "") for pid in self._pids), assignment.learning)
         seating = self._seatings.get(key)
-        if seating is not None:
+        if seating is not None and len(assignment.seats) == len(self._pids):  # no extra seat
             return seating
         if set(assignment.seats) != set(self._pids):
             raise ValueError(

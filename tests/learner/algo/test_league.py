@@ -403,3 +403,19 @@ def test_parse_player() -> None:
     assert parse_player("scripted:defender") == ("scripted", "defender", None)
     with pytest.raises(ValueError):
         parse_player("defender@v")
+
+
+def test_a_seating_seen_before_is_still_checked_for_extra_or_missing_seats() -> None:
+    league = filled_league(USV, LeagueConfig(snapshot_every=1, pool_size=1), versions=1)
+    seats = {"attacker": "attacker@latest", "defender": "defender@v1"}
+    good = Assignment(seats=dict(seats), learning=frozenset({"attacker"}))
+    league.record(good, {"attacker": 0.0, "defender": 1.0})  # its work is kept from here
+    before = league.ratings()
+    extra = Assignment(seats={**seats, "stranger": "x@latest"}, learning=good.learning)
+    missing = Assignment(seats={"attacker": "attacker@latest"}, learning=good.learning)
+    for bad in (extra, missing):
+        with pytest.raises(ValueError, match="expected"):
+            league.record(bad, {"attacker": 0.0, "defender": 1.0})
+    assert league.ratings() == before
+    league.record(good, {"attacker": 0.0, "defender": 1.0})  # the kept work, booked again
+    assert league.ratings()["defender@v1"] == pytest.approx(before["defender@v1"] + 7.6, abs=0.1)
