@@ -162,12 +162,15 @@ def unpack_columns(c: pb.Columns, agent: str = "trajectory") -> tuple[dict, np.n
     f = np.frombuffer(data, F32, n, start)
     flags = np.frombuffer(data, BOOL, 3 * T, end)
     i = T * A
-    actions = f[:i].reshape(T, A) if A else np.frombuffer(data, I64, T)
-    obs = f[i : i + T * D].reshape(T, D)
-    i += T * D
-    last_obs = f[i : i + D]
-    i += D
-    logp = f[i : i + T * K].reshape(T, K)
+    try:  # numpy refuses a shape whose size overflows, even one with no element (T = 0)
+        actions = f[:i].reshape(T, A) if A else np.frombuffer(data, I64, T)
+        obs = f[i : i + T * D].reshape(T, D)
+        i += T * D
+        last_obs = f[i : i + D]
+        i += D
+        logp = f[i : i + T * K].reshape(T, K)
+    except ValueError as err:
+        raise WireError("bad_shape", f"{agent}.columns: sizes {(T, D, A, K)}: {err}") from err
     i += T * K
     columns = {
         C.OBS: obs,

@@ -264,6 +264,9 @@ def _packed_bool(m: pb.Episode, value: int) -> None:
         (lambda m: setattr(_columns(m), "obs_dim", _columns(m).obs_dim + 1), "bad_size"),
         (lambda m: setattr(_columns(m), "steps", 2**62), "bad_size"),
         (lambda m: setattr(_columns(m), "logp_dim", -1), "bad_shape"),
+        # no step and no byte, but a size whose array numpy refuses even empty
+        (lambda m: _columns(m).CopyFrom(pb.Columns(logp_dim=2**62)), "bad_shape"),
+        (lambda m: _columns(m).CopyFrom(pb.Columns(action_dim=2**63 - 1)), "bad_shape"),
         (lambda m: _packed_bool(m, 2), "bad_bool"),
         (lambda m: _set(m, 0, "obs", np.zeros((1, 3), np.float32)), "mixed_columns"),
     ],

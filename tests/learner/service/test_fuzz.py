@@ -305,6 +305,14 @@ def _packed_negative_size(draw, m):
     return "bad_shape"
 
 
+def _packed_zero_and_huge_sizes(draw, m):
+    """No step and no byte, with a size whose array numpy refuses even when empty."""
+    _, c = _packed(draw, m)
+    c.CopyFrom(pb.Columns(steps=0, data=b""))
+    setattr(c, draw(pick(("action_dim", "logp_dim"))), draw(ints(2**62, 2**63 - 1)))
+    return "bad_shape"
+
+
 def _packed_bad_bool(draw, m):
     _, c = _packed(draw, m)
     start, n = _layout(c)[draw(pick(FLAGS))]
@@ -356,6 +364,7 @@ PACKED_MUTATIONS = {
         _packed_bad_size,
         _packed_wrong_size,
         _packed_negative_size,
+        _packed_zero_and_huge_sizes,
         _packed_bad_bool,
         _packed_not_finite,
         _packed_bad_action,
