@@ -223,11 +223,22 @@ class Job:
         try:
             return ray.get(self.learner.status.remote())
         except ray.exceptions.ActorDiedError as err:
-            raise RuntimeError(
-                f"the learner died; continue the run with: mpo train --resume {self.out}\n{err}"
-            ) from None
+            raise self._learner_died(err) from None
+
+    def _learner_died(self, err: Exception) -> RuntimeError:
+        return RuntimeError(
+            f"the learner died; continue the run with: mpo train --resume {self.out}\n{err}"
+        )
 
     def wait(self, progress: bool = True) -> dict[str, Any]:
+        try:
+            return self._wait(progress)
+        except ray.exceptions.ActorDiedError as err:  # from a call to the learner other than
+            if err.actor_id != self.learner._actor_id.hex():  # status(): the same advice
+                raise
+            raise self._learner_died(err) from None
+
+    def _wait(self, progress: bool) -> dict[str, Any]:
         bar = progress_bar(self.cfg.steps, enabled=progress)
         try:
             while True:
