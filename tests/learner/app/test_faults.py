@@ -214,7 +214,7 @@ def test_learner_killed_resumes_from_its_checkpoint(tmp_path):
         if first.poll() is None:
             first.kill()
     assert first.returncode != 0
-    assert f"continue the run with: mpo train --resume {run}" in log
+    assert f"continue the run with: mpo train --resume {run}" in log, log[-4000:]  # untruncated
     saved = RunDir(run, tensorboard=False).load_checkpoint()
     version = saved["algo"]["version"]
     assert version >= 2  # the checkpoint of update 3 may have been cut short by the kill
