@@ -208,6 +208,12 @@ def encode_batch(episodes: list[bytes]) -> bytes:
     return pb.EpisodeBatch(episodes=episodes).SerializeToString()
 
 
+def float_columns(traj: AgentTrajectory) -> list[np.ndarray]:
+    """The columns of ``traj`` that must hold finite values: ``FLOAT_COLUMNS`` that are
+    float (Discrete actions are int64)."""
+    return [a for a in map(traj.column, FLOAT_COLUMNS) if a.dtype.kind == "f"]
+
+
 def decode_episode(msg: pb.Episode, floats: list[np.ndarray] | None = None) -> Episode:
     """The episode of ``msg``, its arrays views of the message's bytes. ``floats``: a list
     that gets every float value of the episode, in as few arrays as the wire allows (one
@@ -242,7 +248,7 @@ def decode_episode(msg: pb.Episode, floats: list[np.ndarray] | None = None) -> E
                 last_obs=from_tensor(m.last_obs, f"{agent}.{C.LAST_OBS}"),
             )
             if floats is not None:
-                floats.extend(a for a in map(traj.column, FLOAT_COLUMNS) if a.dtype.kind == "f")
+                floats.extend(float_columns(traj))
         trajectories[agent] = traj
         outcome[agent] = m.outcome
     return Episode(msg.scene_id, msg.worker_id, trajectories, outcome)

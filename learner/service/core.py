@@ -111,7 +111,7 @@ class LearnerCore:
         """``ingest`` of each ``(episode, incarnation, episode_index)`` in turn, under one
         lock: the results in order. At the first episode refused, those before it stand,
         it is counted and ``Rejected`` raised; the rest are not looked at. ``values_checked``:
-        the caller found every float column finite (``validate.all_finite``)."""
+        the caller found every float column finite (``validate.finite``)."""
         refused: tuple[Episode, int, Rejected] | None = None
         valid = []
         for ep, incarnation, episode_index in items:  # outside the lock: they read only

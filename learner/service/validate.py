@@ -10,7 +10,7 @@ from learner.contract import columns as C
 from learner.contract.episode import Episode
 from learner.contract.mapping import PolicyMapping, PolicySpec
 from learner.contract.stats import SCRIPTED
-from learner.contract.wire import FLOAT_COLUMNS, WireError
+from learner.contract.wire import FLOAT_COLUMNS, WireError, float_columns
 
 MAX_EPISODE_STEPS = 100_000
 DTYPE = {name: np.dtype(name) for name in ("float32", "int64", "bool")}
@@ -34,7 +34,7 @@ def validate_episode(
     ``allow_scripted``, an agent may be recorded as played by its scripted player; with
     ``allow_snapshots`` (the league), by a frozen snapshot of its own policy
     (``"<pid>@v<n>"``); at least one agent must be its newest policy. ``values_checked``:
-    the caller found every float column finite already (``all_finite``, over a batch)."""
+    the caller found every float column finite already (``finite``, over a batch)."""
     if ep.scene_id < 0:
         raise Rejected("bad_scene", f"scene_id {ep.scene_id} is negative")
     agents = set(ep.trajectories)
@@ -91,13 +91,7 @@ def all_finite(episodes: list[Episode]) -> bool:
     over them all, for a batch (``validate_episode`` checks one episode's columns one by
     one, and says which is not finite)."""
     return finite(
-        [
-            a
-            for ep in episodes
-            for traj in ep.trajectories.values()
-            for a in (traj.column(name) for name in FLOAT_COLUMNS)
-            if a.dtype.kind == "f"
-        ]
+        [a for ep in episodes for t in ep.trajectories.values() for a in float_columns(t)]
     )
 
 
