@@ -13,15 +13,16 @@ Per policy, everything is what the plain loop does:
   minibatches than others of its group sits its last steps out: rows are ordered by step
   count, so the policies still training are always a prefix ``[:a]``;
 - the same loss, ``surrogate_loss`` and ``value_loss`` with one value per policy, and its
-  gradient as autograd would give it, written out (``ppo_loss.surrogate_loss_grad``,
-  ``value_loss_grad``, and the heads' chain rules here; each policy's parameters get only
-  its own loss's gradient);
+  gradient as autograd would give it, written out (``ppo_loss.surrogate_grad``,
+  ``value_grad``, and the heads' chain rules here; each policy's parameters get only its
+  own loss's gradient). A step computes the gradient only; the losses and statistics are
+  evaluated once at the end, on what each step kept (its log-probs, entropy and values);
 - the gradient-norm clip per policy, actor and critic apart or jointly (``ppo.grad_clip``);
 - Adam per policy with its own step count (torch's fused Adam kernel, a row per policy).
 
 The parameters and Adam's moments are copied in from the policies' modules and optimisers
 before the epochs and back after, so the plain path and checkpoints see the usual state.
-The statistics are summed on the device and read once, at the end.
+The statistics are read from the device once, at the end.
 """
 
 from __future__ import annotations
@@ -32,13 +33,21 @@ import numpy as np
 import torch
 
 from learner.algo.networks import Actor, Critic
-from learner.algo.ppo_loss import explained_variance, surrogate_loss_grad, value_loss_grad
+from learner.algo.ppo_loss import (
+    explained_variance,
+    surrogate_grad,
+    surrogate_loss,
+    surrogate_old,
+    value_grad,
+    value_loss,
+)
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig
 
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 TERMS = ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")  # train_batch's
 TRAINED = (C.OBS, C.CRITIC_OBS, C.ACTIONS, C.LOGP, C.ADVANTAGES, C.RETURNS)
+OLD = "old"  # _inputs' column: surrogate_old of the behaviour log-probs
 
 
 def train_stacked(
@@ -109,6 +118,7 @@ class StackedGroup:
             )
         self.grad = torch.zeros_like(self.flat)
         self._views: dict[int, tuple[list[torch.Tensor], list[torch.Tensor]]] = {}
+        self._layers: dict[int, dict] = {}
         # Adam's state: one row per policy, so that each keeps its own step count
         self.rows = [self.flat[p] for p in range(len(actors))]
         self.grad_rows = [self.grad[p] for p in range(len(actors))]
@@ -140,58 +150,67 @@ class StackedGroup:
             start += size
         return views
 
-    # -- the loss and its gradient ----------------------------------------------
+    def _nets(self, a: int) -> dict:
+        """The first ``a`` policies' layers as ``_forward`` and ``_backward`` take them
+        (views of ``flat`` and ``grad``, made once per prefix length)."""
+        if a not in self._layers:
+            params, grads = self.views(a)
+            keep = [i for i in range(self.n_actor) if i != self.log_std_at]
+            nets = {
+                "actor": [params[i] for i in keep],
+                "critic": params[self.n_actor :],
+                "actor_grads": [grads[i] for i in keep],
+                "critic_grads": grads[self.n_actor :],
+                "log_std": None if self.discrete else params[self.log_std_at],
+                "log_std_grad": None if self.discrete else grads[self.log_std_at],
+            }
+            nets["actor_fwd"] = _forward_layers(nets["actor"])
+            nets["critic_fwd"] = _forward_layers(nets["critic"])
+            self._layers[a] = nets
+        return self._layers[a]
+
+    # -- the loss's gradient ----------------------------------------------------
     @torch.no_grad()
     def gradients(
         self, a: int, data: dict[str, torch.Tensor], cfg: PPOConfig, ent_coef: float
     ) -> torch.Tensor:
-        """``minibatch_loss``'s gradient for each of the first ``a`` policies, on ``data``
-        [a, mb, ...], into ``grad[:a]``; returns the terms [a, 5] (``TERMS``).
+        """``minibatch_loss``'s gradient for each of the first ``a`` policies on one
+        minibatch ``data`` [a, mb, ...] (``train_batch``'s columns), into ``grad[:a]``;
+        returns the terms [a, 5] (``TERMS``)."""
+        inputs = _inputs({col: t.unsqueeze(0) for col, t in data.items()}, cfg)
+        kept = self._step(a, {col: t[0] for col, t in inputs.items()}, cfg, ent_coef)
+        return _terms(inputs, [kept], [1] * a, cfg)
+
+    def _step(self, a: int, data: dict[str, torch.Tensor], cfg: PPOConfig, ent_coef: float):
+        """The loss's gradient for the first ``a`` policies on ``data`` [a, mb, ...]
+        (``_inputs``' columns) into ``grad[:a]``. Returns what the update's statistics
+        need of this minibatch (``_terms``): the log-probs [a, mb, K], the entropy
+        [a, mb] (or [a, 1] where it does not depend on the sample) and the values
+        [a, mb].
 
         The networks' passes are written out (``_forward``, ``_backward``: per layer the
         products autograd would do, without its graph), and so is the loss's gradient with
-        respect to the networks' outputs (and the log-std): ``_loss``. No autograd graph
-        is built."""
-        params, grads = self.views(a)
-        actor, critic = params[: self.n_actor], params[self.n_actor :]
-        actor_grads, critic_grads = grads[: self.n_actor], grads[self.n_actor :]
-        if not self.discrete:
-            actor = [t for i, t in enumerate(actor) if i != self.log_std_at]
-            log_std_grad = actor_grads[self.log_std_at]
-            actor_grads = [t for i, t in enumerate(actor_grads) if i != self.log_std_at]
-        out, actor_inputs = _forward(data[C.OBS], actor)
-        values, critic_inputs = _forward(data[C.CRITIC_OBS], critic)
-        log_std = None if self.discrete else params[self.log_std_at]
-        terms, d_out, d_values, d_log_std = self._loss(out, values, log_std, data, cfg, ent_coef)
-        _backward(d_out, actor, actor_inputs, actor_grads)
-        _backward(d_values, critic, critic_inputs, critic_grads)
-        if d_log_std is not None:
-            log_std_grad.copy_(d_log_std)
-        return terms
-
-    def _loss(self, out, values, log_std, data, cfg: PPOConfig, ent_coef: float):
-        """The terms [a, 5] of the losses and the losses' gradients with respect to the
-        networks' outputs: the actor's ``out`` [a, mb, K] (logits or means), the critic's
-        ``values`` [a, mb, 1] and, for the Gaussian, ``log_std`` [a, K] (else ``None``).
-        The loss is ``minibatch_loss``'s, differentiated by hand (``ppo_loss``'s
-        ``*_grad``); the equivalence tests hold it to autograd's."""
-        adv = data[C.ADVANTAGES]
-        if cfg.norm_adv and adv.shape[-1] > 1:
-            adv = (adv - adv.mean(-1, keepdim=True)) / (adv.std(-1, keepdim=True) + 1e-8)
+        respect to the networks' outputs (``ppo_loss.surrogate_grad``, ``value_grad``, the
+        heads' chain rules). The equivalence tests hold it to autograd's."""
+        nets = self._nets(a)
+        out, actor_inputs = _forward(data[C.OBS], nets["actor_fwd"])
+        values, critic_inputs = _forward(data[C.CRITIC_OBS], nets["critic_fwd"])
         if self.discrete:
             logp, entropy, head_grad = _categorical(out, data[C.ACTIONS])
         else:
-            logp, entropy, head_grad = _gaussian(out, log_std, data[C.ACTIONS])
-        pg_loss, pg_stats, d_logp = surrogate_loss_grad(
-            logp, data[C.LOGP], adv, cfg.eps(), cfg.ratio_mode
-        )
-        v_loss, d_values = value_loss_grad(values.squeeze(-1), data[C.RETURNS])
-        ent = entropy.mean(-1)
-        terms = [pg_loss, v_loss, ent, pg_stats["approx_kl"], pg_stats["clipfrac"]]
+            logp, entropy, head_grad = _gaussian(out, nets["log_std"], data[C.ACTIONS])
+        d_logp = surrogate_grad(logp, data[OLD], data[C.ADVANTAGES], cfg.eps(), cfg.ratio_mode)
         d_out, d_log_std = head_grad(d_logp, ent_coef)
-        return torch.stack(terms, -1), d_out, (cfg.vf_coef * d_values).unsqueeze(-1), d_log_std
+        values = values.squeeze(-1)
+        d_values = value_grad(values, data[C.RETURNS], cfg.vf_coef).unsqueeze(-1)
+        _backward(d_out, nets["actor"], actor_inputs, nets["actor_grads"])
+        _backward(d_values, nets["critic"], critic_inputs, nets["critic_grads"])
+        if d_log_std is not None:
+            nets["log_std_grad"].copy_(d_log_std)
+        return logp, entropy, values
 
     # -- the epochs -------------------------------------------------------------
+    @torch.no_grad()
     def train(
         self,
         batches: list[dict[str, torch.Tensor]],
@@ -204,11 +223,13 @@ class StackedGroup:
         mb = min(cfg.minibatch_size, int(batches[0][C.OBS].shape[0]))
         steps = [len(order) * (len(order[0]) // mb) for order in orders]
         assert steps == sorted(steps, reverse=True), "the policies with most steps first"
-        data = _schedule(batches, orders, mb, max(steps))
-        sums = torch.zeros(len(steps), len(TERMS), device=self.flat.device)
+        data = _inputs(_schedule(batches, orders, mb, max(steps)), cfg)
+        per_step = {col: t.unbind(0) for col, t in data.items()}
+        kept = []
         for k in range(max(steps)):
             a = sum(s > k for s in steps)  # Adam steps the first a rows only
-            terms = self.gradients(a, {c: d[k, :a] for c, d in data.items()}, cfg, ent_coef)
+            step = {col: t[k] if a == len(steps) else t[k][:a] for col, t in per_step.items()}
+            kept.append(self._step(a, step, cfg, ent_coef))
             grad = self.grad[:a]
             if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
                 _clip_rows(grad[:, : self.actor_size], cfg.max_grad_norm)
@@ -216,8 +237,7 @@ class StackedGroup:
             else:
                 _clip_rows(grad, cfg.max_grad_norm)
             self._adam(a)
-            sums[:a] += terms
-        means = (sums / torch.tensor(steps, device=sums.device).unsqueeze(-1)).tolist()
+        means = _terms(data, kept, steps, cfg).tolist()
         stats = []
         for batch, mean in zip(batches, means, strict=True):
             out = dict(zip(TERMS, mean, strict=True))
@@ -316,18 +336,60 @@ def _schedule(batches, orders, mb: int, steps: int) -> dict[str, torch.Tensor]:
     return data
 
 
-def _forward(x: torch.Tensor, layers: list[torch.Tensor]):
-    """``networks.mlp`` with stacked weights [a, out, in] and biases [a, out] (``layers``
-    alternating) on x [a, B, in], tanh after every layer but the last: the output and
-    each layer's input (the tanh outputs, which its derivative needs)."""
+def _inputs(data: dict[str, torch.Tensor], cfg: PPOConfig) -> dict[str, torch.Tensor]:
+    """``_schedule``'s columns [S, P, mb, ...] as the steps read them, with what depends
+    on the data alone computed once for all steps: the advantages normalised per
+    minibatch (``minibatch_loss``'s), ``OLD`` (``surrogate_old``)."""
+    out = dict(data)
+    adv = data[C.ADVANTAGES]
+    if cfg.norm_adv and adv.shape[-1] > 1:
+        out[C.ADVANTAGES] = (adv - adv.mean(-1, keepdim=True)) / (adv.std(-1, keepdim=True) + 1e-8)
+    out[OLD] = surrogate_old(data[C.LOGP], cfg.ratio_mode)
+    return out
+
+
+def _terms(data: dict[str, torch.Tensor], kept: list, steps: list[int], cfg: PPOConfig):
+    """Each policy's ``TERMS`` [P, 5], the means over its steps of ``minibatch_loss``'s
+    terms, from what ``_step`` kept of each (``kept[k]``: log-probs, entropy and values
+    of the policies still training at step k, a prefix), evaluated with the plain loop's
+    functions (``surrogate_loss``, ``value_loss``) on all of a policy's steps at once."""
+    rows = []
+    for p, n in enumerate(steps):
+        logp, entropy, values = (torch.stack([step[i][p] for step in kept[:n]]) for i in range(3))
+        pg_loss, pg_stats = surrogate_loss(
+            logp, data[C.LOGP][:n, p], data[C.ADVANTAGES][:n, p], cfg.eps(), cfg.ratio_mode
+        )
+        v_loss = value_loss(values, data[C.RETURNS][:n, p])
+        terms = (pg_loss, v_loss, entropy.mean(-1), pg_stats["approx_kl"], pg_stats["clipfrac"])
+        rows.append(torch.stack(terms, -1).mean(0))
+    return torch.stack(rows)
+
+
+def _forward_layers(layers: list[torch.Tensor]) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """Stacked weights [a, out, in] and biases [a, out] (``layers`` alternating) as
+    ``_forward`` multiplies them: (bias [a, 1, out], weight transposed [a, in, out]) for
+    the hidden layers, (bias [a, out, 1], weight) for the last."""
+    pairs = [(layers[i + 1], layers[i]) for i in range(0, len(layers), 2)]
+    hidden = [(bias.unsqueeze(1), weight.transpose(1, 2)) for bias, weight in pairs[:-1]]
+    bias, weight = pairs[-1]
+    return [*hidden, (bias.unsqueeze(-1), weight)]
+
+
+def _forward(x: torch.Tensor, layers: list[tuple[torch.Tensor, torch.Tensor]]):
+    """``networks.mlp`` with stacked layers (``_forward_layers``) on x [a, B, in], tanh
+    after every layer but the last: the output and each layer's input (the tanh outputs,
+    which its derivative needs).
+
+    The last layer has few outputs (the actions' parameters, one value); its product is
+    taken as W x^T, [a, out, B], and returned transposed (a view): on CPU that is about a
+    quarter of the time of x W^T for so few columns."""
     inputs = []
-    last = len(layers) - 2
-    for i in range(0, len(layers), 2):
+    *hidden, (bias, weight) = layers
+    for bias_row, weight_t in hidden:
         inputs.append(x)
-        x = torch.baddbmm(layers[i + 1].unsqueeze(1), x, layers[i].transpose(1, 2))
-        if i < last:
-            x = x.tanh_()
-    return x, inputs
+        x = torch.baddbmm(bias_row, x, weight_t).tanh_()
+    inputs.append(x)
+    return torch.baddbmm(bias, weight, x.transpose(1, 2)).transpose(1, 2), inputs
 
 
 def _backward(
@@ -349,22 +411,22 @@ def _backward(
 
 
 def _gaussian(mean: torch.Tensor, log_std: torch.Tensor, actions: torch.Tensor):
-    """``Actor.log_prob`` of the diagonal Gaussian, stacked: logp [a, B, K], entropy [a, B]
-    (``torch.distributions.Normal``'s formulas, the log-std clamped as there), and the
-    chain rule from d loss / d logp (and the entropy's coefficient) to the mean's and the
-    log-std's gradients."""
+    """``Actor.log_prob`` of the diagonal Gaussian, stacked: logp [a, B, K], entropy
+    [a, 1] (the same for every sample; ``torch.distributions.Normal``'s formulas, the
+    log-std clamped as there), and the chain rule from d loss / d logp (and the entropy's
+    coefficient) to the mean's and the log-std's gradients."""
     clamped = log_std.clamp(-5.0, 2.0)
     ls = clamped.unsqueeze(1)
     std = ls.exp()
     z = (actions - mean) / std
-    logp = -0.5 * z * z - ls - LOG_SQRT_2PI
-    entropy = (0.5 + LOG_SQRT_2PI + ls).sum(-1).expand(mean.shape[:-1])
-    unbound = (log_std >= -5.0) & (log_std <= 2.0)
+    zz = z * z
+    logp = -0.5 * zz - ls - LOG_SQRT_2PI
+    entropy = (0.5 + LOG_SQRT_2PI + ls).sum(-1)
 
     def head_grad(d_logp: torch.Tensor, ent_coef: float):
         # entropy: mean over the minibatch of a sum over K of the log-std, so 1 per entry
-        d_ls = (d_logp * (z * z - 1.0)).sum(1) - ent_coef
-        return d_logp * z / std, d_ls * unbound
+        d_ls = (d_logp * (zz - 1.0)).sum(1) - ent_coef
+        return d_logp * z / std, d_ls * (clamped == log_std)
 
     return logp, entropy, head_grad
 

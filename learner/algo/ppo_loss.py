@@ -83,41 +83,53 @@ def explained_variance(values, returns) -> float:
 
 
 # -- the gradients, written out (the stacked update's, ``ppo_fast``) --------------------
-def _min_weight(unclipped: torch.Tensor, clipped: torch.Tensor, inside: torch.Tensor):
-    """The share of ``min(unclipped, clipped)``'s gradient that reaches the ratio (or
-    difference) it was computed from, as autograd passes it: all through the smaller side,
-    half through each on a tie, and through the clipped side only where the clamp did not
-    bind (its bounds included)."""
-    to_unclipped = (unclipped < clipped).to(unclipped.dtype) + 0.5 * (unclipped == clipped)
-    return to_unclipped + (1.0 - to_unclipped) * inside
-
-
-def surrogate_loss_grad(
-    logp: torch.Tensor,
-    logp_old: torch.Tensor,
-    adv: torch.Tensor,
-    eps: float,
-    mode: str = "ratio",
-) -> tuple[torch.Tensor, dict[str, torch.Tensor], torch.Tensor]:
-    """``surrogate_loss``'s loss and statistics, and the loss's gradient with respect to
-    ``logp`` [..., B, K] (each leading index its own loss), without autograd."""
-    loss, clipfrac, log_ratio, parts = _surrogate(logp, logp_old, adv, eps, mode)
+# Only the gradient is computed per minibatch; the losses and statistics of an update are
+# ``surrogate_loss``'s and ``value_loss``'s, evaluated once on what its minibatches kept.
+def surrogate_old(logp_old: torch.Tensor, mode: str) -> torch.Tensor:
+    """What ``surrogate_grad`` needs of the behaviour log-probs [..., B, K], computed once
+    for every minibatch of an update: their sum over K (``ratio``), or the densities
+    (``difference``)."""
     if mode == "ratio":
-        diff, ratio, unclipped, clipped = parts
-        inside = (ratio >= 1.0 - eps) & (ratio <= 1.0 + eps)
-        d_ratio = _min_weight(unclipped, clipped, inside) * adv * (-1.0 / adv.shape[-1])
-        unbound = (diff >= -LOG_RATIO_LIMIT) & (diff <= LOG_RATIO_LIMIT)
-        d_logp = (d_ratio * ratio * unbound).unsqueeze(-1).expand_as(logp)
-    else:
-        p, diff, a, unclipped, clipped = parts
-        inside = (diff >= -eps) & (diff <= eps)
-        scale = -1.0 / (diff.shape[-2] * diff.shape[-1])
-        d_diff = _min_weight(unclipped, clipped, inside) * a * scale
-        d_logp = d_diff * p * (logp <= LOGP_MAX)
-    return loss, {"approx_kl": _approx_kl(log_ratio), "clipfrac": clipfrac}, d_logp
+        return logp_old.sum(-1)
+    return logp_old.clamp(max=LOGP_MAX).exp()
 
 
-def value_loss_grad(values: torch.Tensor, returns: torch.Tensor):
-    """``value_loss`` and its gradient with respect to ``values``."""
-    err = values - returns
-    return 0.5 * err.pow(2).mean(-1), err * (1.0 / err.shape[-1])
+def surrogate_grad(
+    logp: torch.Tensor, old: torch.Tensor, adv: torch.Tensor, eps: float, mode: str
+) -> torch.Tensor:
+    """``surrogate_loss``'s gradient with respect to ``logp`` [..., B, K] (each leading
+    index its own loss), as autograd gives it, without autograd; ``old`` is
+    ``surrogate_old(logp_old, mode)``.
+
+    Per sample the gradient of ``min(unclipped, clipped)`` reaches the ratio (or the
+    difference) where the clamp did not bind (its bounds included: there the two sides
+    tie and autograd passes half through each, the whole in sum), or where the unclipped
+    side is the smaller; elsewhere it stops at the clamp. On a tie outside the bounds
+    both sides are zero, and so is the advantage the gradient is a multiple of."""
+    if mode == "ratio":
+        diff = logp.sum(-1) - old
+        log_ratio = diff.clamp(-LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+        ratio = log_ratio.exp()
+        clipped = ratio.clamp(1.0 - eps, 1.0 + eps)
+        unclipped = ratio * adv
+        flows = (unclipped < clipped * adv) | (clipped == ratio)
+        flows &= log_ratio == diff  # the log-ratio's clamp passes the gradient
+        # d(-mean(r A))/d logp_k = -r A / B, for every action dimension k
+        d = torch.where(flows, unclipped, 0.0).mul_(-1.0 / adv.shape[-1])
+        return d.unsqueeze(-1).expand_as(logp)
+    if mode == "difference":
+        p = logp.clamp(max=LOGP_MAX).exp()
+        diff = p - old
+        a = adv.unsqueeze(-1)
+        clipped = diff.clamp(-eps, eps)
+        unclipped = diff * a
+        flows = (unclipped < clipped * a) | (clipped == diff)
+        flows &= logp <= LOGP_MAX  # the density's clamp passes the gradient
+        # d(-mean(d A))/d logp_k = -p_k A / (B K)
+        return torch.where(flows, p * a, 0.0).mul_(-1.0 / (diff.shape[-2] * diff.shape[-1]))
+    raise ValueError(f"ratio_mode: unknown {mode!r}")
+
+
+def value_grad(values: torch.Tensor, returns: torch.Tensor, coef: float) -> torch.Tensor:
+    """The gradient of ``coef`` x ``value_loss`` with respect to ``values`` [..., B]."""
+    return (values - returns).mul_(coef / values.shape[-1])

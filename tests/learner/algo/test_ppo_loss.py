@@ -11,7 +11,7 @@ def _loss_and_grad(p_new: float, p_old: float, adv: float, eps: float, mode: str
     logp_old = torch.tensor([[math.log(p_old)]])
     loss, _ = surrogate_loss(logp, logp_old, torch.tensor([adv]), eps, mode)
     loss.backward()
-    return float(loss), float(logp.grad)
+    return float(loss.detach()), float(logp.grad)
 
 
 @pytest.mark.parametrize(
@@ -60,7 +60,7 @@ def test_tiny_probabilities_stay_finite():
     for mode in ("ratio", "difference"):
         loss, stats = surrogate_loss(logp, logp_old, torch.tensor([1.0]), 0.2, mode)
         loss.backward()
-        assert math.isfinite(float(loss)) and math.isfinite(float(logp.grad))
+        assert math.isfinite(float(loss.detach())) and math.isfinite(float(logp.grad))
         assert math.isfinite(float(stats["approx_kl"]))
         logp.grad = None
 
@@ -104,27 +104,22 @@ def _edge_logps(mode: str) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
 
 @pytest.mark.parametrize("mode", ["ratio", "difference"])
 def test_hand_written_surrogate_gradient_is_autograds(mode):
-    from learner.algo.ppo_loss import surrogate_loss_grad
+    from learner.algo.ppo_loss import surrogate_grad, surrogate_old
 
     new, old, adv = _edge_logps(mode)
     logp = new.clone().requires_grad_()
-    want_loss, want_stats = surrogate_loss(logp, old, adv, 0.2, mode)
+    want_loss, _ = surrogate_loss(logp, old, adv, 0.2, mode)
     (want_grad,) = torch.autograd.grad(want_loss.sum(), logp)
-    loss, stats, grad = surrogate_loss_grad(new, old, adv, 0.2, mode)
-    torch.testing.assert_close(loss, want_loss.detach(), atol=1e-6, rtol=1e-6)
-    for name in ("approx_kl", "clipfrac"):
-        torch.testing.assert_close(stats[name], want_stats[name], atol=1e-6, rtol=1e-6)
+    grad = surrogate_grad(new, surrogate_old(old, mode), adv, 0.2, mode)
     torch.testing.assert_close(grad, want_grad, atol=1e-6, rtol=1e-6)
     assert (want_grad == 0).any() and (want_grad != 0).any()  # clipped and unclipped steps
 
 
 def test_hand_written_value_gradient_is_autograds():
-    from learner.algo.ppo_loss import value_loss, value_loss_grad
+    from learner.algo.ppo_loss import value_grad, value_loss
 
     values = torch.randn(2, 9).requires_grad_()
     returns = torch.randn(2, 9)
-    want = value_loss(values, returns)
+    want = 0.5 * value_loss(values, returns)
     (want_grad,) = torch.autograd.grad(want.sum(), values)
-    loss, grad = value_loss_grad(values.detach(), returns)
-    torch.testing.assert_close(loss, want.detach())
-    torch.testing.assert_close(grad, want_grad)
+    torch.testing.assert_close(value_grad(values.detach(), returns, 0.5), want_grad)
