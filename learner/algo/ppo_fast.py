@@ -118,7 +118,7 @@ class StackedGroup:
             )
         self.grad = torch.zeros_like(self.flat)
         self._views: dict[int, tuple[list[torch.Tensor], list[torch.Tensor]]] = {}
-        self._layers: dict[int, dict] = {}
+        self._layers: dict = {}  # _nets' and _clipped's views, per prefix length
         # Adam's state: one row per policy, so that each keeps its own step count
         self.rows = [self.flat[p] for p in range(len(actors))]
         self.grad_rows = [self.grad[p] for p in range(len(actors))]
@@ -169,6 +169,16 @@ class StackedGroup:
             self._layers[a] = nets
         return self._layers[a]
 
+    def _clipped(self, a: int, mode: str) -> list[torch.Tensor]:
+        """The parts of ``grad[:a]`` whose rows ``ppo.grad_clip`` clips each on its own:
+        the actor's and the critic's (``separate``: the critic's gradient cannot shrink
+        the actor's), or the whole row (``joint``)."""
+        if (a, mode) not in self._layers:
+            grad = self.grad[:a]
+            parts = [grad[:, : self.actor_size], grad[:, self.actor_size :]]
+            self._layers[a, mode] = parts if mode == "separate" else [grad]
+        return self._layers[a, mode]
+
     # -- the loss's gradient ----------------------------------------------------
     @torch.no_grad()
     def gradients(
@@ -177,8 +187,8 @@ class StackedGroup:
         """``minibatch_loss``'s gradient for each of the first ``a`` policies on one
         minibatch ``data`` [a, mb, ...] (``train_batch``'s columns), into ``grad[:a]``;
         returns the terms [a, 5] (``TERMS``)."""
-        inputs = _inputs({col: t.unsqueeze(0) for col, t in data.items()}, cfg)
-        kept = self._step(a, {col: t[0] for col, t in inputs.items()}, cfg, ent_coef)
+        inputs = _inputs({col: t.unsqueeze(1) for col, t in data.items()}, cfg)
+        kept = self._step(a, {col: t[:, 0] for col, t in inputs.items()}, cfg, ent_coef)
         return _terms(inputs, [kept], [1] * a, cfg)
 
     def _step(self, a: int, data: dict[str, torch.Tensor], cfg: PPOConfig, ent_coef: float):
@@ -224,18 +234,14 @@ class StackedGroup:
         steps = [len(order) * (len(order[0]) // mb) for order in orders]
         assert steps == sorted(steps, reverse=True), "the policies with most steps first"
         data = _inputs(_schedule(batches, orders, mb, max(steps)), cfg)
-        per_step = {col: t.unbind(0) for col, t in data.items()}
+        per_step = {col: t.unbind(1) for col, t in data.items()}
         kept = []
         for k in range(max(steps)):
             a = sum(s > k for s in steps)  # Adam steps the first a rows only
             step = {col: t[k] if a == len(steps) else t[k][:a] for col, t in per_step.items()}
             kept.append(self._step(a, step, cfg, ent_coef))
-            grad = self.grad[:a]
-            if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
-                _clip_rows(grad[:, : self.actor_size], cfg.max_grad_norm)
-                _clip_rows(grad[:, self.actor_size :], cfg.max_grad_norm)
-            else:
-                _clip_rows(grad, cfg.max_grad_norm)
+            for part in self._clipped(a, cfg.grad_clip):
+                _clip_rows(part, cfg.max_grad_norm)
             self._adam(a)
         means = _terms(data, kept, steps, cfg).tolist()
         stats = []
@@ -320,24 +326,25 @@ def _adam_row(optim, params, row: torch.Tensor) -> dict[str, torch.Tensor]:
 
 
 def _schedule(batches, orders, mb: int, steps: int) -> dict[str, torch.Tensor]:
-    """Each trained column as [steps, P, mb, ...]: ``[k, p]`` is policy p's k-th minibatch
-    (epoch by epoch, ``range(0, n - mb + 1, mb)`` of each permutation, as ``train_batch``);
-    past a policy's last step, zeros that are never read."""
+    """Each trained column as [P, steps, mb, ...]: ``[p, k]`` is policy p's k-th minibatch
+    (epoch by epoch, ``range(0, n - mb + 1, mb)`` of each permutation, as ``train_batch``),
+    gathered straight into place; past a policy's last step, zeros that are never read."""
     data = {}
     for col in TRAINED:
         first = batches[0][col]
-        data[col] = first.new_zeros((steps, len(batches), mb, *first.shape[1:]))
+        data[col] = first.new_zeros((len(batches), steps, mb, *first.shape[1:]))
     for p, (batch, order) in enumerate(zip(batches, orders, strict=True)):
         per_epoch = len(order[0]) // mb
         idx = np.concatenate([perm[: per_epoch * mb] for perm in order])
-        idx = torch.as_tensor(idx, device=batch[C.OBS].device).view(-1, mb)
+        idx = torch.as_tensor(idx, device=batch[C.OBS].device)
         for col in TRAINED:
-            data[col][: len(idx), p] = batch[col][idx]
+            out = data[col][p, : len(idx) // mb].view(-1, *data[col].shape[3:])
+            torch.index_select(batch[col], 0, idx, out=out)
     return data
 
 
 def _inputs(data: dict[str, torch.Tensor], cfg: PPOConfig) -> dict[str, torch.Tensor]:
-    """``_schedule``'s columns [S, P, mb, ...] as the steps read them, with what depends
+    """``_schedule``'s columns [P, S, mb, ...] as the steps read them, with what depends
     on the data alone computed once for all steps: the advantages normalised per
     minibatch (``minibatch_loss``'s), ``OLD`` (``surrogate_old``)."""
     out = dict(data)
@@ -357,9 +364,9 @@ def _terms(data: dict[str, torch.Tensor], kept: list, steps: list[int], cfg: PPO
     for p, n in enumerate(steps):
         logp, entropy, values = (torch.stack([step[i][p] for step in kept[:n]]) for i in range(3))
         pg_loss, pg_stats = surrogate_loss(
-            logp, data[C.LOGP][:n, p], data[C.ADVANTAGES][:n, p], cfg.eps(), cfg.ratio_mode
+            logp, data[C.LOGP][p, :n], data[C.ADVANTAGES][p, :n], cfg.eps(), cfg.ratio_mode
         )
-        v_loss = value_loss(values, data[C.RETURNS][:n, p])
+        v_loss = value_loss(values, data[C.RETURNS][p, :n])
         terms = (pg_loss, v_loss, entropy.mean(-1), pg_stats["approx_kl"], pg_stats["clipfrac"])
         rows.append(torch.stack(terms, -1).mean(0))
     return torch.stack(rows)
@@ -370,7 +377,7 @@ def _forward_layers(layers: list[torch.Tensor]) -> list[tuple[torch.Tensor, torc
     ``_forward`` multiplies them: (bias [a, 1, out], weight transposed [a, in, out]) for
     the hidden layers, (bias [a, out, 1], weight) for the last."""
     pairs = [(layers[i + 1], layers[i]) for i in range(0, len(layers), 2)]
-    hidden = [(bias.unsqueeze(1), weight.transpose(1, 2)) for bias, weight in pairs[:-1]]
+    hidden = [(bias.unsqueeze(1), weight.mT) for bias, weight in pairs[:-1]]
     bias, weight = pairs[-1]
     return [*hidden, (bias.unsqueeze(-1), weight)]
 
@@ -389,7 +396,7 @@ def _forward(x: torch.Tensor, layers: list[tuple[torch.Tensor, torch.Tensor]]):
         inputs.append(x)
         x = torch.baddbmm(bias_row, x, weight_t).tanh_()
     inputs.append(x)
-    return torch.baddbmm(bias, weight, x.transpose(1, 2)).transpose(1, 2), inputs
+    return torch.baddbmm(bias, weight, x.mT).mT, inputs
 
 
 def _backward(
@@ -404,7 +411,7 @@ def _backward(
     through tanh's derivative."""
     g = d_out
     for j in reversed(range(len(inputs))):
-        torch.bmm(g.transpose(1, 2), inputs[j], out=grads[2 * j])
+        torch.bmm(g.mT, inputs[j], out=grads[2 * j])
         torch.sum(g, 1, out=grads[2 * j + 1])
         if j:
             g = torch.ops.aten.tanh_backward(torch.bmm(g, layers[2 * j]), inputs[j])
@@ -453,4 +460,4 @@ def _categorical(logits: torch.Tensor, actions: torch.Tensor):
 def _clip_rows(grad: torch.Tensor, max_norm: float) -> None:
     """``clip_grad_norm_`` of each row of ``grad`` [a, D] on its own, in place."""
     norm = torch.linalg.vector_norm(grad, dim=1, keepdim=True)
-    grad.mul_((max_norm / (norm + 1e-6)).clamp(max=1.0))
+    grad.mul_(norm.add_(1e-6).reciprocal_().mul_(max_norm).clamp_(max=1.0))

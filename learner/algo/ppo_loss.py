@@ -99,7 +99,8 @@ def surrogate_grad(
 ) -> torch.Tensor:
     """``surrogate_loss``'s gradient with respect to ``logp`` [..., B, K] (each leading
     index its own loss), as autograd gives it, without autograd; ``old`` is
-    ``surrogate_old(logp_old, mode)``.
+    ``surrogate_old(logp_old, mode)``. In ``ratio`` mode the gradient is the same for
+    every action dimension and comes as [..., B, 1].
 
     Per sample the gradient of ``min(unclipped, clipped)`` reaches the ratio (or the
     difference) where the clamp did not bind (its bounds included: there the two sides
@@ -116,7 +117,7 @@ def surrogate_grad(
         flows &= log_ratio == diff  # the log-ratio's clamp passes the gradient
         # d(-mean(r A))/d logp_k = -r A / B, for every action dimension k
         d = torch.where(flows, unclipped, 0.0).mul_(-1.0 / adv.shape[-1])
-        return d.unsqueeze(-1).expand_as(logp)
+        return d.unsqueeze(-1)  # [..., B, 1]: the same for every k
     if mode == "difference":
         p = logp.clamp(max=LOGP_MAX).exp()
         diff = p - old

@@ -111,7 +111,7 @@ def test_hand_written_surrogate_gradient_is_autograds(mode):
     want_loss, _ = surrogate_loss(logp, old, adv, 0.2, mode)
     (want_grad,) = torch.autograd.grad(want_loss.sum(), logp)
     grad = surrogate_grad(new, surrogate_old(old, mode), adv, 0.2, mode)
-    torch.testing.assert_close(grad, want_grad, atol=1e-6, rtol=1e-6)
+    torch.testing.assert_close(grad.expand_as(want_grad), want_grad, atol=1e-6, rtol=1e-6)
     assert (want_grad == 0).any() and (want_grad != 0).any()  # clipped and unclipped steps
 
 
