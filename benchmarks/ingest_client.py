@@ -11,8 +11,9 @@ Started by ``benchmarks/throughput.py`` (``--ingest-procs``) and
 each template), then each template's serialised ``Episode`` as a 4-byte little-endian
 length and the bytes. Each stream ``s`` sends ``--episodes`` episodes, the templates in turn,
 as worker ``bench-s`` (its incarnation too) with episode indices 0, 1, ..., on its own
-channel: ``PushEpisodes`` with one episode per message (``--batch 1``) or
-``PushEpisodeBatches`` with ``--batch`` episodes per message. Every message is serialised
+channel: ``PushEpisodes`` with one episode per message (``--batch 1``), or with ``--batch``
+episodes per message ``PushEpisodeBatches`` (``--form episodes``) or ``PushEpisodeBlocks``
+(``--form blocks``: column by column, from packed templates). Every message is serialised
 before the clock starts. The process prints ``ready``, waits for a line on stdin, pushes,
 and prints one JSON line: its start and end (``time.perf_counter``, the machine's monotonic
 clock, comparable between processes), and the learner's replies summed.
@@ -37,6 +38,8 @@ from protos import mpo_pb2 as pb
 
 PUSH = "/mpo.v1.Learner/PushEpisodes"
 PUSH_BATCHES = "/mpo.v1.Learner/PushEpisodeBatches"
+PUSH_BLOCKS = "/mpo.v1.Learner/PushEpisodeBlocks"
+FORMS = ("episodes", "blocks")  # messages of --batch episodes: EpisodeBatch or EpisodeBlock
 WEIGHTS = "/mpo.v1.Learner/StreamWeights"
 
 
@@ -64,33 +67,82 @@ def write_templates(path: Path, episodes: list[bytes], steps: list[int]) -> None
 
 
 def stream_messages(
-    templates: list[bytes], steps: list[int], stream: int, episodes: int, batch: int
+    templates: list[bytes],
+    steps: list[int],
+    stream: int,
+    episodes: int,
+    batch: int,
+    form: str = "episodes",
 ) -> tuple[list[bytes], int, int]:
     """Stream ``stream``'s messages, serialised: ``episodes`` episodes in messages of
-    ``batch``; also their env steps and bytes."""
+    ``batch`` (``form``: an ``EpisodeBatch`` of ``Episode`` bytes, or an ``EpisodeBlock``,
+    which needs packed templates); also their env steps and bytes."""
     worker = f"bench-{stream}"
     out: list[bytes] = []
-    pending: list[bytes] = []
+    pending: list[pb.Episode] = []
     total_steps = total_bytes = 0
+
+    def flush() -> None:
+        if form == "blocks":
+            out.append(block_message(pending, worker))
+        else:
+            out.append(
+                pb.EpisodeBatch(
+                    episodes=[m.SerializeToString() for m in pending]
+                ).SerializeToString()
+            )
+        pending.clear()
+
     for i in range(episodes):
         k = (stream + i) % len(templates)
         msg = pb.Episode.FromString(templates[k])
         msg.worker_id = worker
         msg.incarnation = worker
         msg.episode_index = i
-        data = msg.SerializeToString()
         total_steps += steps[k]
-        total_bytes += len(data)
         if batch == 1:
-            out.append(data)
+            out.append(msg.SerializeToString())
+            total_bytes += len(out[-1])
             continue
-        pending.append(data)
+        pending.append(msg)
         if len(pending) == batch:
-            out.append(pb.EpisodeBatch(episodes=pending).SerializeToString())
-            pending = []
+            flush()
+            total_bytes += len(out[-1])
     if pending:
-        out.append(pb.EpisodeBatch(episodes=pending).SerializeToString())
+        flush()
+        total_bytes += len(out[-1])
     return out, total_steps, total_bytes
+
+
+def block_message(episodes: list[pb.Episode], worker: str) -> bytes:
+    """The serialised ``EpisodeBlock`` of ``episodes`` (packed ``Episode`` messages of one
+    worker, with the same agents): each ``Columns`` buffer cut into its eight columns and
+    the columns of all the episodes joined, in plain Python."""
+    block = pb.EpisodeBlock(worker_id=worker, incarnation=episodes[0].incarnation)
+    block.scene_id.extend(m.scene_id for m in episodes)
+    block.episode_index.extend(m.episode_index for m in episodes)
+    for j, first in enumerate(episodes[0].trajectories):
+        a = block.agents.add(agent=first.agent)
+        c = first.columns
+        a.obs_dim, a.action_dim, a.logp_dim = c.obs_dim, c.action_dim, c.logp_dim
+        parts: list[list[bytes]] = [[] for _ in range(8)]
+        for m in episodes:
+            t = m.trajectories[j]
+            if t.agent != first.agent or not t.HasField("columns"):
+                raise ValueError("block_message: packed episodes with the same agents only")
+            c = t.columns
+            T, D, A, K = c.steps, c.obs_dim, c.action_dim, c.logp_dim
+            a.policy_id.append(t.policy_id)
+            a.version.append(t.version)
+            a.outcome.append(t.outcome)
+            a.steps.append(T)
+            sizes = (8 * T if A == 0 else 4 * T * A, 4 * T * D, 4 * D, 4 * T * K, 4 * T, T, T, T)
+            at = 0
+            for part, size in zip(parts, sizes, strict=True):
+                part.append(c.data[at : at + size])
+                at += size
+        a.data = b"".join(b"".join(part) for part in parts)
+    return block.SerializeToString()
 
 
 def run_clients(
@@ -105,6 +157,7 @@ def run_clients(
     publish: Callable[[], int] | None = None,
     versions: int = 0,
     gap: float = 0.25,
+    form: str = "episodes",
 ) -> dict:
     """``streams`` streams of ``episodes`` episodes each, spread round-robin over ``procs``
     client processes of this script, all started together once every one is ready: the
@@ -124,7 +177,7 @@ def run_clients(
                 sys.executable, __file__, "--address", address, "--token", token,
                 "--templates", str(templates), "--streams", ",".join(map(str, group)),
                 "--episodes", str(episodes), "--batch", str(batch),
-                "--weights", str(versions if publish is not None else 0),
+                "--weights", str(versions if publish is not None else 0), "--form", form,
             ]  # fmt: skip
             children.append(
                 subprocess.Popen(
@@ -158,6 +211,7 @@ def run_clients(
         "streams": streams,
         "procs": len(children),
         "batch": batch,
+        "form": form,
         "episodes": n,
         **total,
         **replies,
@@ -213,17 +267,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--weights", type=int, default=0, help="then watch this many new weights versions"
     )
+    parser.add_argument(
+        "--form",
+        choices=FORMS,
+        default="episodes",
+        help="--batch > 1: EpisodeBatch or EpisodeBlock",
+    )
     args = parser.parse_args(argv)
     if args.batch < 1 or args.episodes < 1:
         parser.error("--batch and --episodes must be >= 1")
     templates, steps = read_templates(args.templates)
     streams = [int(s) for s in args.streams.split(",")]
-    method = PUSH if args.batch == 1 else PUSH_BATCHES
+    method = PUSH if args.batch == 1 else PUSH_BLOCKS if args.form == "blocks" else PUSH_BATCHES
     meta = (("authorization", f"Bearer {args.token}"),)
     options = [("grpc.max_send_message_length", 256 << 20)]
     plans = []
     for s in streams:
-        messages, n_steps, n_bytes = stream_messages(templates, steps, s, args.episodes, args.batch)
+        messages, n_steps, n_bytes = stream_messages(
+            templates, steps, s, args.episodes, args.batch, args.form
+        )
         channel = grpc.insecure_channel(args.address, options=options)
         grpc.channel_ready_future(channel).result(timeout=60)
         call = channel.stream_unary(method, lambda b: b, pb.PushSummary.FromString)

@@ -42,8 +42,10 @@ and critics of the ``PPOConfig`` defaults: 3 x 128 now, 3 x 256 when the committ
    the protos only, every message serialised before the clock starts), ``--ingest-batch
    B`` episodes per message (``PushEpisodeBatches`` for B > 1), ``--ingest-repeats`` runs
    each (the median reported), once with each trajectory's columns as one ``Tensor`` each
-   (the older wire) and once packed (``Columns``, as scene workers send them), the packed
-   row against the target of 1,000,000 env steps/s; all rows in the table.
+   (the older wire), once packed (``Columns``, as scene workers send them) and, for B > 1,
+   once as ``EpisodeBlock`` messages (``PushEpisodeBlocks``: the B episodes column by
+   column), the block row against the target of 1,000,000 env steps/s; all rows in the
+   table.
 
     python benchmarks/throughput.py                              # everything, ~5 minutes
     python benchmarks/throughput.py --only tight,update --seconds 5
@@ -678,15 +680,19 @@ def measure_ingest(
     batch: int = 1,
     packed: bool = True,
     repeats: int = 1,
+    form: str = "episodes",
 ) -> dict[str, Any]:
     """gRPC ingest into an ``ingest_only`` learner served from this process: ``streams``
     streams in this process's threads (``procs`` 0, the older measurement: client and
     server share the GIL), or spread over ``procs`` light client processes
     (``benchmarks/ingest_client.py``), ``batch`` episodes per message, their columns
-    ``packed`` (as scene workers send them) or one ``Tensor`` each; ``repeats`` runs of
-    the client processes, the median reported."""
+    ``packed`` (as scene workers send them) or one ``Tensor`` each, in ``form``
+    (``EpisodeBatch`` or ``EpisodeBlock`` messages); ``repeats`` runs of the client
+    processes, the median reported."""
     if procs > 0:
-        return _ingest_procs(episodes, streams, templates, seed, procs, batch, packed, repeats)
+        return _ingest_procs(
+            episodes, streams, templates, seed, procs, batch, packed, repeats, form
+        )
     if batch != 1:
         raise ValueError("ingest: --ingest-batch needs --ingest-procs > 0")
     import ingest_client
@@ -796,6 +802,7 @@ def _ingest_procs(
     batch: int,
     packed: bool = True,
     repeats: int = 1,
+    form: str = "episodes",
 ) -> dict[str, Any]:
     """``repeats`` runs, each into a fresh learner: the median run's figures, and every
     run's accepted env steps/s (``runs``)."""
@@ -810,7 +817,7 @@ def _ingest_procs(
         with server as (address, path, core, _):
             per_stream = max(1, episodes // streams)
             result = ingest_client.run_clients(
-                address, TOKEN, path, streams, procs, per_stream, batch
+                address, TOKEN, path, streams, procs, per_stream, batch, form=form
             )
             status = core.status()
         result["accepted_env_steps_per_s"] = status["env_steps"] / result["seconds"]
@@ -818,10 +825,12 @@ def _ingest_procs(
     runs.sort(key=lambda r: r[0]["accepted_env_steps_per_s"])
     result, status = runs[len(runs) // 2]
     wire = "packed columns (Columns)" if packed else "one Tensor a column"
+    if form == "blocks" and batch > 1:
+        wire = "column by column (EpisodeBlock)"
     return {
         **result,
         "templates": templates,
-        "wire": "packed" if packed else "tensors",
+        "wire": "blocks" if form == "blocks" and batch > 1 else "packed" if packed else "tensors",
         "runs": [r["accepted_env_steps_per_s"] for r, _ in runs],
         "how": f"{procs} client processes (benchmarks/ingest_client.py), {batch} episodes per "
         f"message, {wire}, templates re-sent with distinct worker_id/episode_index, "
@@ -953,7 +962,7 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
         row(name, g["episodes_per_s"], "episodes/s")
         row("  env steps", g["env_steps_per_s"], "steps/s")
         row("  bytes", g["mb_per_s"], "MB/s", fmt=".1f")
-    for key in ("ingest_procs_tensors", "ingest_procs"):
+    for key in ("ingest_procs_tensors", "ingest_procs", "ingest_procs_blocks"):
         g = results.get(key, {})
         if "error" in g:
             row("gRPC ingest, client processes", None, "", "", g["error"])
@@ -963,7 +972,7 @@ def table(results: dict[str, Any], cores: int) -> list[tuple[str, str, str, str,
                 f"processes, {g['batch']} eps/message, {g.get('wire', 'tensors')}"
             )
             row(name, g["episodes_per_s"], "episodes/s")
-            judged = g.get("wire") == "packed"  # the scene workers' form: the target's row
+            judged = g.get("wire") == "blocks"  # the learner's cheapest form: the target's row
             row(
                 f"  env steps accepted (median of {len(g.get('runs', [0]))})",
                 g["accepted_env_steps_per_s"],
@@ -1076,9 +1085,16 @@ def main(argv: list[str] | None = None) -> int:
             "ingest", measure_ingest, args.episodes, args.streams, args.templates, args.seed
         )
         if args.ingest_procs > 0:  # the new figures beside the older one, in one run
-            for key, packed in (("ingest_procs_tensors", False), ("ingest_procs", True)):
+            forms = (
+                ("ingest_procs_tensors", False, "episodes"),
+                ("ingest_procs", True, "episodes"),
+                ("ingest_procs_blocks", True, "blocks"),
+            )
+            for key, packed, form in forms:
+                if form == "blocks" and args.ingest_batch == 1:
+                    continue  # a block is several episodes
                 results[key] = _guard(
-                    f"ingest from client processes, {'packed' if packed else 'tensors'}",
+                    f"ingest from client processes, {form if packed else 'tensors'}",
                     measure_ingest,
                     args.episodes,
                     args.streams,
@@ -1088,6 +1104,7 @@ def main(argv: list[str] | None = None) -> int:
                     args.ingest_batch,
                     packed,
                     args.ingest_repeats,
+                    form,
                 )
     ray_cpus = None
     if "system" in todo or "train" in todo:

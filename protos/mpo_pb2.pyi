@@ -80,6 +80,42 @@ class EpisodeBatch(_message.Message):
     episodes: _containers.RepeatedScalarFieldContainer[bytes]
     def __init__(self, episodes: _Optional[_Iterable[bytes]] = ...) -> None: ...
 
+class EpisodeBlock(_message.Message):
+    __slots__ = ("worker_id", "incarnation", "scene_id", "episode_index", "agents")
+    WORKER_ID_FIELD_NUMBER: _ClassVar[int]
+    INCARNATION_FIELD_NUMBER: _ClassVar[int]
+    SCENE_ID_FIELD_NUMBER: _ClassVar[int]
+    EPISODE_INDEX_FIELD_NUMBER: _ClassVar[int]
+    AGENTS_FIELD_NUMBER: _ClassVar[int]
+    worker_id: str
+    incarnation: str
+    scene_id: _containers.RepeatedScalarFieldContainer[int]
+    episode_index: _containers.RepeatedScalarFieldContainer[int]
+    agents: _containers.RepeatedCompositeFieldContainer[AgentBlock]
+    def __init__(self, worker_id: _Optional[str] = ..., incarnation: _Optional[str] = ..., scene_id: _Optional[_Iterable[int]] = ..., episode_index: _Optional[_Iterable[int]] = ..., agents: _Optional[_Iterable[_Union[AgentBlock, _Mapping]]] = ...) -> None: ...
+
+class AgentBlock(_message.Message):
+    __slots__ = ("agent", "policy_id", "version", "outcome", "steps", "obs_dim", "action_dim", "logp_dim", "data")
+    AGENT_FIELD_NUMBER: _ClassVar[int]
+    POLICY_ID_FIELD_NUMBER: _ClassVar[int]
+    VERSION_FIELD_NUMBER: _ClassVar[int]
+    OUTCOME_FIELD_NUMBER: _ClassVar[int]
+    STEPS_FIELD_NUMBER: _ClassVar[int]
+    OBS_DIM_FIELD_NUMBER: _ClassVar[int]
+    ACTION_DIM_FIELD_NUMBER: _ClassVar[int]
+    LOGP_DIM_FIELD_NUMBER: _ClassVar[int]
+    DATA_FIELD_NUMBER: _ClassVar[int]
+    agent: str
+    policy_id: _containers.RepeatedScalarFieldContainer[str]
+    version: _containers.RepeatedScalarFieldContainer[int]
+    outcome: _containers.RepeatedScalarFieldContainer[str]
+    steps: _containers.RepeatedScalarFieldContainer[int]
+    obs_dim: int
+    action_dim: int
+    logp_dim: int
+    data: bytes
+    def __init__(self, agent: _Optional[str] = ..., policy_id: _Optional[_Iterable[str]] = ..., version: _Optional[_Iterable[int]] = ..., outcome: _Optional[_Iterable[str]] = ..., steps: _Optional[_Iterable[int]] = ..., obs_dim: _Optional[int] = ..., action_dim: _Optional[int] = ..., logp_dim: _Optional[int] = ..., data: _Optional[bytes] = ...) -> None: ...
+
 class PushSummary(_message.Message):
     __slots__ = ("accepted", "stale", "overflow")
     ACCEPTED_FIELD_NUMBER: _ClassVar[int]

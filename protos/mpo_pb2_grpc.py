@@ -44,6 +44,11 @@ class LearnerStub:
                 request_serializer=protos_dot_mpo__pb2.EpisodeBatch.SerializeToString,
                 response_deserializer=protos_dot_mpo__pb2.PushSummary.FromString,
                 _registered_method=True)
+        self.PushEpisodeBlocks = channel.stream_unary(
+                '/mpo.v1.Learner/PushEpisodeBlocks',
+                request_serializer=protos_dot_mpo__pb2.EpisodeBlock.SerializeToString,
+                response_deserializer=protos_dot_mpo__pb2.PushSummary.FromString,
+                _registered_method=True)
         self.StreamWeights = channel.unary_stream(
                 '/mpo.v1.Learner/StreamWeights',
                 request_serializer=protos_dot_mpo__pb2.WeightsRequest.SerializeToString,
@@ -88,6 +93,14 @@ class LearnerServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def PushEpisodeBlocks(self, request_iterator, context):
+        """The same again, column by column (EpisodeBlock): each block's episodes are taken in
+        order, and refused, counted and summed exactly as PushEpisodes would take them.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
     def StreamWeights(self, request, context):
         """Each new weights version as it is published, the current one first.
         """
@@ -125,6 +138,11 @@ def add_LearnerServicer_to_server(servicer, server):
             'PushEpisodeBatches': grpc.stream_unary_rpc_method_handler(
                     servicer.PushEpisodeBatches,
                     request_deserializer=protos_dot_mpo__pb2.EpisodeBatch.FromString,
+                    response_serializer=protos_dot_mpo__pb2.PushSummary.SerializeToString,
+            ),
+            'PushEpisodeBlocks': grpc.stream_unary_rpc_method_handler(
+                    servicer.PushEpisodeBlocks,
+                    request_deserializer=protos_dot_mpo__pb2.EpisodeBlock.FromString,
                     response_serializer=protos_dot_mpo__pb2.PushSummary.SerializeToString,
             ),
             'StreamWeights': grpc.unary_stream_rpc_method_handler(
@@ -201,6 +219,33 @@ class Learner:
             target,
             '/mpo.v1.Learner/PushEpisodeBatches',
             protos_dot_mpo__pb2.EpisodeBatch.SerializeToString,
+            protos_dot_mpo__pb2.PushSummary.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def PushEpisodeBlocks(request_iterator,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.stream_unary(
+            request_iterator,
+            target,
+            '/mpo.v1.Learner/PushEpisodeBlocks',
+            protos_dot_mpo__pb2.EpisodeBlock.SerializeToString,
             protos_dot_mpo__pb2.PushSummary.FromString,
             options,
             channel_credentials,

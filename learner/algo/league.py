@@ -56,6 +56,15 @@ class _Seating:
     pfsp: dict[tuple[int, int], tuple[int, int, int]]
 
 
+@dataclass(frozen=True)
+class Game:
+    """An episode's result, checked and ready to book (``League.game``): its seating and
+    each side's score. Episodes seated and ending alike may share one."""
+
+    seating: _Seating
+    side_scores: tuple[float, ...]
+
+
 # ------------------------------------------------------------------------------ assignment
 
 
@@ -251,8 +260,17 @@ class League:
         pair of opposing sides is one game scoring 0.5 + (score_A - score_B) / 2 for A; a
         side's rating is its players' mean, and each of them moves by the side's delta.
         Games against a snapshot evicted since the draw are skipped."""
+        self.book(self.game(assignment, scores))
+
+    def game(self, assignment: Assignment, scores: Mapping[str, float]) -> Game:
+        """``record``'s checks and the work that depends on the result alone: ``book`` it
+        (now or for every later episode seated and ending alike)."""
         seating = self._seating(assignment)
-        side_scores = [self._side_score(side, scores) for side in self._sides]
+        return Game(seating, tuple(self._side_score(side, scores) for side in self._sides))
+
+    def book(self, game: Game) -> None:
+        """``record`` of a result ``game`` made: the ratings and the PFSP record."""
+        seating, side_scores = game.seating, game.side_scores
         ratings = self._ratings
         rated = [all(p in ratings for p in side) for side in seating.players]
         team = [

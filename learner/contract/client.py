@@ -90,6 +90,11 @@ class LearnerClient:
         episodes) in one call of ``PushEpisodeBatches``."""
         return self.stub.PushEpisodeBatches(iter(batches), metadata=self.metadata, timeout=timeout)
 
+    def push_blocks(self, blocks, timeout: float | None = None) -> pb.PushSummary:
+        """Stream ``blocks`` (an iterable of ``pb.EpisodeBlock``, ``blocks.encode_block``'s)
+        in one call of ``PushEpisodeBlocks``."""
+        return self.stub.PushEpisodeBlocks(iter(blocks), metadata=self.metadata, timeout=timeout)
+
     def weights(self, worker_id: str, have_version: int = -1, credits: bool = False):
         """The weights stream: an iterator of ``pb.Weights`` (cancel() to stop). With
         ``credits``, the learner promises this worker room (``Weights.credit``) and sends

@@ -1,8 +1,8 @@
 """Who may make which call of the learner service: the run's two tokens.
 
 - the scene token (``token`` in the run directory): the scene calls, ``PushEpisodes``,
-  ``PushEpisodeBatches`` and ``StreamWeights``, and ``GetStatus`` (a scene reads its next
-  episode index there);
+  ``PushEpisodeBatches``, ``PushEpisodeBlocks`` and ``StreamWeights``, and ``GetStatus``
+  (a scene reads its next episode index there);
 - the operator token (``operator_token``, beside it): every call, the control calls
   (``OPERATOR_METHODS``) included; ``mpo status``, ``mpo scale`` and ``mpo checkpoint``
   send it. A server given no operator token refuses the control calls to everyone;
@@ -26,7 +26,7 @@ from learner.contract.client import AUTH_HEADER
 # and a checkpoint now. GetStatus only reads, and scenes need it.
 OPERATOR_METHODS = frozenset({"Scale", "Checkpoint"})
 HEALTH_PREFIX = "/grpc.health.v1.Health/"
-_STREAMING_REQUESTS = frozenset({"PushEpisodes", "PushEpisodeBatches"})
+_STREAMING_REQUESTS = frozenset({"PushEpisodes", "PushEpisodeBatches", "PushEpisodeBlocks"})
 
 
 def _deny_handler(method: str, code: grpc.StatusCode, details: str):

@@ -26,6 +26,7 @@ from typing import Any
 
 from learner.algo.factory import Algorithm
 from learner.algo.schedule import TrainSchedule
+from learner.contract.blocks import Block
 from learner.contract.config import TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.stats import round_stats
@@ -35,7 +36,7 @@ from learner.service.credits import CreditLedger
 from learner.service.league_play import make_league
 from learner.service.records import MetricsSink, NoMetrics, WorkerRecord, removal_record
 from learner.service.rundir import RunDir
-from learner.service.validate import Rejected, validate_episode
+from learner.service.validate import Rejected, block_fits, validate_episode
 
 log = logging.getLogger(__name__)
 PLAN_SIZE = 16  # episodes' seats sent with each weights version (the league's draws)
@@ -105,17 +106,27 @@ class LearnerCore:
         until the next version is out."""
         return self.ingest_batch([(ep, incarnation, episode_index)])[0]
 
+    def ingest_block(self, block: Block) -> list[str]:
+        """``ingest_batch`` of a block's episodes (``learner.contract.blocks``), checked all
+        at once (``validate.block_fits``); if one of them does not fit, one by one, so that
+        the first that does not is refused with its reason and those before it stand."""
+        return self.ingest_batch(block.items, checked=self._block_fits(block))
+
     def ingest_batch(
-        self, items: list[tuple[Episode, str, int]], values_checked: bool = False
+        self,
+        items: list[tuple[Episode, str, int]],
+        values_checked: bool = False,
+        checked: bool = False,
     ) -> list[str]:
         """``ingest`` of each ``(episode, incarnation, episode_index)`` in turn, under one
         lock: the results in order. At the first episode refused, those before it stand,
         it is counted and ``Rejected`` raised; the rest are not looked at. ``values_checked``:
-        the caller found every float column finite (``validate.finite``)."""
+        the caller found every float column finite (``validate.finite``); ``checked``: every
+        episode fits the run (``validate.block_fits``)."""
         refused: tuple[Episode, int, Rejected] | None = None
-        valid = []
-        for ep, incarnation, episode_index in items:  # outside the lock: they read only
-            try:  # the episode and the spaces
+        valid = items if checked else []
+        for ep, incarnation, episode_index in () if checked else items:  # outside the lock:
+            try:  # they read only the episode and the spaces
                 self._validate(ep, values_checked)
             except Rejected as err:
                 refused = (ep, episode_index, err)
@@ -147,10 +158,24 @@ class LearnerCore:
             self.problem.specs,
             self.problem.mapping,
             self.algo.version,
-            allow_scripted=self.cfg.scripted_opponents > 0 or self.cfg.league.scripted_ratio > 0,
+            allow_scripted=self._allow_scripted,
             allow_snapshots=self.league is not None,
             values_checked=values_checked,
         )
+
+    def _block_fits(self, block: Block) -> bool:
+        return block_fits(
+            block,
+            self.problem.specs,
+            self.problem.mapping,
+            self.algo.version,
+            allow_scripted=self._allow_scripted,
+            allow_snapshots=self.league is not None,
+        )
+
+    @property
+    def _allow_scripted(self) -> bool:
+        return self.cfg.scripted_opponents > 0 or self.cfg.league.scripted_ratio > 0
 
     def _take(self, ep: Episode, incarnation: str, episode_index: int) -> str:
         """Book one valid episode (under the lock)."""
@@ -206,7 +231,9 @@ class LearnerCore:
         self.metrics.rejected(reason)
 
     def _see_worker(self, worker_id: str, incarnation: str) -> WorkerRecord:
-        worker = self.workers.setdefault(worker_id, WorkerRecord())
+        worker = self.workers.get(worker_id)
+        if worker is None:
+            worker = self.workers[worker_id] = WorkerRecord()
         if incarnation and incarnation != worker.incarnation:
             if worker.incarnation:  # a new process: the old one died mid-episode
                 worker.restarts += 1

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 import envs
-from learner.algo.league import League
+from learner.algo.league import Game, League
 from learner.contract.config import ConfigError, TrainConfig
 from learner.contract.episode import Episode
 from learner.contract.inference import ActorWeights
@@ -26,6 +26,8 @@ from learner.contract.mapping import PolicyMapping, agent_team
 from learner.contract.players import latest_id
 from learner.contract.problem import scripted_factory
 from learner.contract.seating import Assignment, Seating, seats_played
+
+MAX_GAMES = 4096  # distinct (seats, results) whose checked game is kept
 
 
 def scene_sides(env, mapping: PolicyMapping, scene_id: int) -> list[list[str]] | None:
@@ -59,6 +61,7 @@ class LeaguePlay:
             league = League(sides, cfg.league, seed, has_scripted=factory is not None)
             self.leagues.append(league)
         self.seating = Seating(list(env.possible_agents), mapping, factory)
+        self._games: dict[tuple, Game] = {}  # record()'s checked results, kept
 
     @property
     def active(self) -> bool:
@@ -92,6 +95,22 @@ class LeaguePlay:
     def record(self, episode: Episode) -> None:
         """Book the result of an episode played with league seats (its trajectories say
         which): a side scores 1 if one of its agents succeeded."""
+        member = episode.scene_id % len(self.leagues)
+        trajectories = episode.trajectories.items()
+        key = (  # all the result depends on: episodes alike share their seats and scores
+            member,
+            tuple((agent, t.policy_id, t.succeeded) for agent, t in trajectories),
+        )
+        league = self.leagues[member]
+        game = self._games.get(key)
+        if game is None:
+            game = league.game(*self._result(episode))
+            if len(self._games) >= MAX_GAMES:
+                self._games.clear()
+            self._games[key] = game
+        league.book(game)
+
+    def _result(self, episode: Episode) -> tuple[Assignment, dict[str, float]]:
         league = self.league_of(episode.scene_id)
         seats = seats_played(episode, self.mapping)
         learning = frozenset(pid for pid, p in seats.items() if p == latest_id(pid))
@@ -101,7 +120,7 @@ class LeaguePlay:
             if traj.succeeded
         }
         scores = {pid: float(not winners.isdisjoint(side)) for side in league.sides for pid in side}
-        league.record(Assignment(seats=seats, learning=learning), scores)
+        return Assignment(seats=seats, learning=learning), scores
 
     def after_update(self, version: int, weights: Callable[[], dict[str, ActorWeights]]) -> None:
         """Snapshot every member's policies when the league's cadence says so (``weights``

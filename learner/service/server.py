@@ -18,7 +18,8 @@ A refused push ends its call with one status, and its reason is counted
 - ``RESOURCE_EXHAUSTED``: an episode over ``max_episode_bytes`` (``too_large``); a message
   over gRPC's own cap (twice that, plus 1 MiB; a batch of episodes counts whole) is refused
   by gRPC before it reaches us, uncounted;
-- ``INVALID_ARGUMENT``: bytes that are no ``Episode`` or ``EpisodeBatch`` (``undecodable``),
+- ``INVALID_ARGUMENT``: bytes that are no ``Episode``, ``EpisodeBatch`` or ``EpisodeBlock``
+  (``undecodable``),
   arrays that do not
   decode (``learner.contract.wire``) or an episode that does not fit the run
   (``learner.service.validate``).
@@ -31,6 +32,7 @@ from concurrent import futures
 
 import grpc
 
+from learner.contract.blocks import decode_block, parse_block
 from learner.contract.client import LEARNER_SERVICE
 from learner.contract.episode import Episode
 from learner.contract.wire import WireError, decode_episode, parse_batch, parse_episode
@@ -81,6 +83,39 @@ class LearnerServicer:
             for result in results:
                 if result in counts:
                     counts[result] += 1
+        return pb.PushSummary(**counts)
+
+    def PushEpisodeBlocks(self, request_iterator, context):
+        """Each request is the serialised bytes of an ``EpisodeBlock``: its episodes are
+        taken in order, each as ``PushEpisodes`` takes one (the same checks, counts and
+        refusals; an episode's size is the bytes of its columns); bytes that are no block,
+        or a block whose buffers do not decode, are refused whole."""
+        counts = {"accepted": 0, "stale": 0, "overflow": 0}
+        for data in request_iterator:
+            try:
+                block = decode_block(parse_block(data))
+            except WireError as err:
+                self.core.count_reject(err.reason)
+                context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
+            large = [i for i, size in enumerate(block.sizes) if size > self.max_episode_bytes]
+            try:
+                if large:  # those before the first too large, then its refusal
+                    results = self.core.ingest_batch(block.items[: large[0]])
+                else:
+                    results = self.core.ingest_block(block)
+            except Rejected as err:
+                context.abort(grpc.StatusCode.INVALID_ARGUMENT, f"{err.reason}: {err}")
+            for result in results:
+                if result in counts:
+                    counts[result] += 1
+            if large:
+                self.core.count_reject("too_large")
+                size = block.sizes[large[0]]
+                context.abort(
+                    grpc.StatusCode.RESOURCE_EXHAUSTED,
+                    f"too_large: episode {large[0]} of the block holds {size} bytes, over "
+                    f"{self.max_episode_bytes}",
+                )
         return pb.PushSummary(**counts)
 
     def _decode_all(self, episodes) -> list[tuple[Episode, str, int]] | None:
@@ -239,6 +274,9 @@ def _handlers(servicer: LearnerServicer) -> grpc.GenericRpcHandler:
             "PushEpisodes": grpc.stream_unary_rpc_method_handler(servicer.PushEpisodes, None, ser),
             "PushEpisodeBatches": grpc.stream_unary_rpc_method_handler(
                 servicer.PushEpisodeBatches, None, ser
+            ),
+            "PushEpisodeBlocks": grpc.stream_unary_rpc_method_handler(
+                servicer.PushEpisodeBlocks, None, ser
             ),
             # identity serializer: the core already holds the bytes of each version
             "StreamWeights": grpc.unary_stream_rpc_method_handler(

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from learner.contract import columns as C
+from learner.contract.blocks import Block
 from learner.contract.episode import Episode
 from learner.contract.mapping import PolicyMapping, PolicySpec
 from learner.contract.stats import SCRIPTED
@@ -130,3 +131,66 @@ def _check_columns(
         raise Rejected(
             "bad_episode_end", f"{agent}: must end (terminated or truncated) at its last step only"
         )
+
+
+def block_fits(
+    block: Block,
+    specs: dict[str, PolicySpec],
+    mapping: PolicyMapping,
+    current_version: int,
+    max_steps: int = MAX_EPISODE_STEPS,
+    allow_scripted: bool = False,
+    allow_snapshots: bool = False,
+) -> bool:
+    """Whether every episode of ``block`` fits the run, as ``validate_episode`` would find
+    each, but with one pass over each column of the whole block. ``False`` says only that
+    one does not: ``validate_episode`` of each in turn then says which, and why."""
+    n = len(block.scene_ids)
+    if n == 0:
+        return True
+    known = mapping.agents
+    if len(block.agents) != len(known) or {a.agent for a in block.agents} != set(known):
+        return False
+    if min(block.scene_ids) < 0:
+        return False
+    frozen = [0] * n  # agents played by a scripted player or a snapshot, per episode
+    for a in block.agents:
+        expected = {s: mapping.policy_for(a.agent, s) for s in set(block.scene_ids)}
+        wanted = set()
+        for i, (pid, version) in enumerate(zip(a.policy_ids, a.versions, strict=True)):
+            base = expected[block.scene_ids[i]]
+            wanted.add(base)
+            if pid == base:
+                if not 0 <= version <= current_version:
+                    return False
+            elif (allow_scripted and pid == SCRIPTED) or (
+                allow_snapshots and pid.startswith(f"{base}@v") and pid[len(base) + 2 :].isdigit()
+            ):
+                frozen[i] += 1
+            else:
+                return False
+        if any(base not in specs or not _columns_fit(a, specs[base], max_steps) for base in wanted):
+            return False
+    return max(frozen) < len(block.agents)
+
+
+def _columns_fit(a, spec: PolicySpec, max_steps: int) -> bool:
+    """The block's columns of one agent against its policy's spec: the layout fixes their
+    dtypes and shapes from the sizes, so the sizes, the values and the episode ends."""
+    c = a.columns
+    if c[C.OBS].shape[1] != spec.obs_dim or c[C.LOGP].shape[1] != spec.logp_dim:
+        return False
+    steps = a.steps
+    if steps.min() <= 0 or steps.max() > max_steps:
+        return False
+    actions = c[C.ACTIONS]
+    if spec.discrete:
+        if a.action_dim != 0 or actions.min() < 0 or actions.max() >= spec.act_dim:
+            return False
+    elif a.action_dim != spec.act_dim:
+        return False
+    if not np.isfinite(a.values).all():
+        return False
+    ended = c[C.TERMINATED] | c[C.TRUNCATED]  # each trajectory ends at its last step only
+    last = np.asarray(a.starts[1:]) - 1
+    return bool(ended[last].all()) and int(np.count_nonzero(ended)) == len(last)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from learner.contract.blocks import encode_block
 from learner.contract.wire import encode_episode
 from learner.service.server import serve
 from tests.support.helpers import counts_add_up, toy_core, toy_episodes
@@ -53,8 +54,34 @@ def test_stream_messages_batches_and_numbers_the_episodes(tmp_path):
     assert n_steps == sum(steps[(5 + i) % 2] for i in range(7))
 
 
-@pytest.mark.parametrize("batch", [1, 4])
-def test_client_processes_push_every_episode_once(tmp_path, batch):
+def test_block_messages_hold_what_encode_block_would(tmp_path):
+    mod = _module()
+    from protos import mpo_pb2 as pb
+
+    core = toy_core(tmp_path)
+    try:
+        eps = toy_episodes(core, 3)
+        templates = [encode_episode(ep, packed=True).SerializeToString() for ep in eps]
+        out, n_steps, _ = mod.stream_messages(templates, [1, 2, 3], 1, 5, 3, "blocks")
+        unpacked = [encode_episode(ep).SerializeToString() for ep in eps]
+        with pytest.raises(ValueError, match="packed"):
+            mod.stream_messages(unpacked, [1, 2, 3], 1, 5, 3, "blocks")
+    finally:
+        core.stop()
+    blocks = [pb.EpisodeBlock.FromString(b) for b in out]
+    assert [len(b.scene_id) for b in blocks] == [3, 2]
+    assert [i for b in blocks for i in b.episode_index] == list(range(5))
+    order = [eps[(1 + i) % 3] for i in range(5)]
+    for block, episodes in ((blocks[0], order[:3]), (blocks[1], order[3:])):
+        want = encode_block(episodes, "bench-1")
+        want.worker_id = "bench-1"
+        want.episode_index[:] = block.episode_index
+        assert block == want
+    assert n_steps == 2 + 3 + 1 + 2 + 3  # templates 1, 2, 0, 1, 2 of steps [1, 2, 3]
+
+
+@pytest.mark.parametrize(("batch", "form"), [(1, "episodes"), (4, "episodes"), (4, "blocks")])
+def test_client_processes_push_every_episode_once(tmp_path, batch, form):
     mod = _module()
     core = toy_core(tmp_path, runtime={"buffer_rounds": 1000.0, "credits": False})
     server, port = serve(core, TOKEN)
@@ -63,7 +90,7 @@ def test_client_processes_push_every_episode_once(tmp_path, batch):
         path = tmp_path / "templates.bin"
         mod.write_templates(
             path,
-            [encode_episode(ep).SerializeToString() for ep in eps],
+            [encode_episode(ep, packed=form == "blocks").SerializeToString() for ep in eps],
             [ep.num_steps for ep in eps],
         )
 
@@ -75,14 +102,14 @@ def test_client_processes_push_every_episode_once(tmp_path, batch):
         versions = 0 if batch == 1 else 3  # and the weights fan-out once
         result = mod.run_clients(
             f"127.0.0.1:{port}", TOKEN, str(path), 3, 2, 10, batch,
-            publish=publish, versions=versions, gap=0.05,
+            publish=publish, versions=versions, gap=0.05, form=form,
         )  # fmt: skip
         status = core.status()
     finally:
         core.stop()
         server.stop(grace=0)
     assert result["errors"] == []
-    assert result["procs"] == 2 and result["episodes"] == 30
+    assert result["procs"] == 2 and result["episodes"] == 30 and result["form"] == form
     assert result["accepted"] == 30 == status["episodes_received"]
     assert result["messages"] == 3 * -(-10 // batch)
     assert status["env_steps"] == result["env_steps"]

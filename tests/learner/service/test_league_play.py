@@ -124,3 +124,55 @@ def test_scripted_players_in_the_league_and_the_evaluation_curve(tmp_path):
     ratings = trainer.league.leagues[0].ratings()
     assert ratings["scripted:defender"] != 1200.0  # the evaluation rated the fixed players
     assert np.isfinite(list(ratings.values())).all()
+
+
+def test_booking_alike_episodes_from_the_kept_games_changes_no_rating(monkeypatch):
+    """``LeaguePlay.record`` keeps each distinct (seats, results)'s checked game; 600
+    episodes booked so must leave every rating and PFSP record exactly as booking each
+    from scratch does, also when the kept games are forgotten on the way."""
+    import learner.service.league_play as lp
+    from learner.algo.factory import make_algorithm
+    from learner.contract.episode import AgentTrajectory, Episode
+    from learner.contract.players import latest_id
+    from learner.contract.stats import SCRIPTED
+
+    cfg = _cfg(league={"pool_size": 3, "latest_ratio": 0.2, "scripted_ratio": 0.2})
+    problem = build_problem(cfg)
+    algo = make_algorithm(cfg, problem.specs, problem.mapping)
+    kept, fresh = make_league(cfg, problem.mapping), make_league(cfg, problem.mapping)
+    for play in (kept, fresh):
+        for version in (1, 2, 3):
+            play.after_update(version, algo.actor_weights)
+    monkeypatch.setattr(lp, "MAX_GAMES", 7)  # forgotten every 7 distinct games
+    rng = np.random.default_rng(3)
+    plans, _ = kept.plan(600)
+
+    def traj(agent: str, pid: str, won: bool) -> AgentTrajectory:
+        z = np.zeros(2, np.float32)
+        flags = np.array([False, True])
+        success = np.array([False, won])
+        return AgentTrajectory(
+            agent, pid, 0, z[:, None], z[:, None], z[:, None], z, flags, ~flags, success, z[:1]
+        )
+
+    for seats in plans:
+        trajectories = {}
+        for agent in problem.mapping.agents:
+            pid = problem.mapping.policy_for(agent, 0)
+            player = seats[pid]
+            played = (
+                pid
+                if player == latest_id(pid)
+                else SCRIPTED
+                if player.startswith("scripted")
+                else player
+            )
+            trajectories[agent] = traj(agent, played, bool(rng.random() < 0.4))
+        episode = Episode(0, "w", trajectories)
+        kept.record(episode)
+        league = fresh.league_of(0)
+        league.record(*fresh._result(episode))
+    assert kept.leagues[0].ratings() == fresh.leagues[0].ratings()
+    assert kept.leagues[0]._record == fresh.leagues[0]._record
+    assert len(kept.leagues[0]._record) > 0
+    assert len({r for r in kept.leagues[0].ratings().values()}) > 3  # they moved
