@@ -4,7 +4,8 @@ client processes, beside the update's rate; the figure of docs/scaling.md.
     python benchmarks/ingest_saturation.py                        # 1 ... 256 clients
     python benchmarks/ingest_saturation.py --clients 1 4 --episodes 400 --out /tmp/s.json
 
-For each number N of ``--clients`` and each ``--batch`` size: an ``ingest_only`` learner
+For each number N of ``--clients``, each ``--batch`` size and, for a batch over 1, each of
+``--forms`` (``EpisodeBatch`` of packed episodes, ``EpisodeBlock``): an ``ingest_only`` learner
 served from this process (``throughput.ingest_server``) and N client processes of
 ``benchmarks/ingest_client.py`` (grpc and the protos only, one stream each, replaying
 recorded USV episodes, every message serialised before the clock starts) pushing
@@ -40,20 +41,42 @@ DEFAULT_OUT = HERE / "results" / "ingest_saturation.json"
 DEFAULT_FIGURE = HERE.parent / "docs" / "scaling_saturation.png"
 
 
-def sweep(clients: list[int], batches: list[int], episodes: int, versions: int, seed: int):
+def series(batches: list[int], forms) -> list[tuple[int, str]]:
+    """The (batch, form) pairs a sweep measures: each batch as episodes, each batch over 1
+    also in the other forms."""
+    return [
+        (b, f)
+        for f in ingest_client.FORMS
+        if f in forms
+        for b in batches
+        if b > 1 or f == "episodes"
+    ]
+
+
+def sweep(
+    clients: list[int],
+    batches: list[int],
+    episodes: int,
+    versions: int,
+    seed: int,
+    forms: tuple[str, ...] = ingest_client.FORMS,
+):
     rows = []
     for n in clients:
-        for i, batch in enumerate(batches):
+        for i, (batch, form) in enumerate(series(batches, forms)):
             calls = 2 * n + 16  # a push and a weights stream per client, and room
             # a buffer that holds every episode (no credits asked: a full one would refuse)
             rounds = 2.0 * episodes * 200 / throughput.TrainConfig().steps_per_round + 2.0
             server = throughput.ingest_server(32, seed, calls, rounds)
             with server as (address, path, core, publish):
                 per_stream = max(1, episodes // n)
-                print(f"[{time.strftime('%H:%M:%S')}] {n} clients, batch {batch} ...", flush=True)
+                print(
+                    f"[{time.strftime('%H:%M:%S')}] {n} clients, batch {batch}, {form} ...",
+                    flush=True,
+                )
                 r = ingest_client.run_clients(
                     address, throughput.TOKEN, path, n, n, per_stream, batch,
-                    publish=publish if i == 0 else None, versions=versions,
+                    publish=publish if i == 0 else None, versions=versions, form=form,
                 )  # fmt: skip
                 status = core.status()
                 r["learner_received"] = status["episodes_received"]
@@ -69,10 +92,12 @@ def plot(rows, update_rate: float, worker_rate: float, path: Path) -> None:
     import matplotlib.pyplot as plt
     import matplotlib.ticker
 
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2))
-    for batch in sorted({r["batch"] for r in rows}):
-        pts = [r for r in rows if r["batch"] == batch]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 5.2))
+    for batch, form in sorted({(r["batch"], r.get("form", "episodes")) for r in rows}):
+        pts = [r for r in rows if (r["batch"], r.get("form", "episodes")) == (batch, form)]
         label = f"ingest, {batch} episode{'s' if batch > 1 else ''} per message"
+        if form == "blocks":
+            label += " as blocks"
         left.plot(
             [r["procs"] for r in pts],
             [r["accepted_env_steps_per_s"] for r in pts],
@@ -85,7 +110,7 @@ def plot(rows, update_rate: float, worker_rate: float, path: Path) -> None:
     left.axhline(1e6, color="grey", ls="-.", lw=0.8, label="1M env steps/s")
     left.set(xscale="log", yscale="log", xlabel="client processes N", ylabel="env steps/s")
     left.set_title("ingest into one learner (this 2-core machine)")
-    left.legend(fontsize=8)
+    left.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     left.grid(alpha=0.3, which="both")
     fan = [r for r in rows if r.get("broadcast") and r["broadcast"]["median_to_all_ms"]]
     right.plot(
@@ -114,6 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--clients", type=int, nargs="+", default=[1, 4, 16, 64, 256])
     parser.add_argument("--batch", type=int, nargs="+", default=[1, 32])
+    parser.add_argument(
+        "--forms", nargs="+", choices=ingest_client.FORMS, default=list(ingest_client.FORMS)
+    )
     parser.add_argument("--episodes", type=int, default=8000, help="pushed per point, in all")
     parser.add_argument("--versions", type=int, default=5, help="weights fan-out, per point")
     parser.add_argument("--update-repeats", type=int, default=2)
@@ -130,14 +158,15 @@ def main(argv: list[str] | None = None) -> int:
     update_rate = update["round_env_steps"] / update["full_fast_update_seconds"]
     tight = throughput.measure_tight(args.tight_seconds, args.seed)
     worker_rate = tight["steps_per_s"]
-    rows = sweep(args.clients, args.batch, args.episodes, args.versions, args.seed)
-    print(f"\n{'clients':>8} {'batch':>6} {'env steps/s':>12} {'episodes/s':>11} {'MB/s':>7}"
-          f" {'to all (ms)':>12}")  # fmt: skip
+    rows = sweep(args.clients, args.batch, args.episodes, args.versions, args.seed, args.forms)
+    print(f"\n{'clients':>8} {'batch':>6} {'form':>9} {'env steps/s':>12} {'episodes/s':>11}"
+          f" {'MB/s':>7} {'to all (ms)':>12}")  # fmt: skip
     for r in rows:
         b = r.get("broadcast") or {}
         fan = b.get("median_to_all_ms")
         print(
-            f"{r['procs']:>8} {r['batch']:>6} {r['accepted_env_steps_per_s']:>12,.0f} "
+            f"{r['procs']:>8} {r['batch']:>6} {r['form']:>9} "
+            f"{r['accepted_env_steps_per_s']:>12,.0f} "
             f"{r['episodes_per_s']:>11,.0f} {r['mb_per_s']:>7.1f} "
             f"{'-' if fan is None else f'{fan:.1f}':>12}"
         )
