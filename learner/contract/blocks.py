@@ -19,7 +19,7 @@ from google.protobuf.message import DecodeError
 
 from learner.contract import columns as C
 from learner.contract.episode import AgentTrajectory, Episode
-from learner.contract.wire import BOOL, F32, I64, WireError
+from learner.contract.wire import BOOL, F32, I64, WireError, column_views
 from protos import mpo_pb2 as pb
 
 
@@ -122,42 +122,7 @@ def _agent_columns(m: pb.AgentBlock, n: int) -> AgentColumns:
     steps = list(m.steps)
     if min(D, A, K, *steps, 0) < 0:
         raise WireError("bad_shape", f"{agent}: negative size in the block's sizes")
-    S = sum(steps)
-    floats = S * A + S * D + n * D + S * K + S
-    start = 0 if A else 8 * S  # Discrete: int64 actions first
-    end = start + 4 * floats
-    data = m.data
-    if end + 3 * S != len(data):
-        raise WireError(
-            "bad_size",
-            f"{agent}: {len(data)} bytes do not hold {n} episodes of {S} steps in all, obs "
-            f"{D}, actions {A}, logp {K} ({end + 3 * S} would)",
-        )
-    if data[end:].translate(None, b"\x00\x01"):
-        raise WireError("bad_bool", f"{agent}: bool bytes must be 0 or 1")
-    f = np.frombuffer(data, F32, floats, start)
-    flags = np.frombuffer(data, BOOL, 3 * S, end)
-    i = S * A
-    try:  # numpy refuses a shape whose size overflows, even one with no element
-        actions = f[:i].reshape(S, A) if A else np.frombuffer(data, I64, S)
-        obs = f[i : i + S * D].reshape(S, D)
-        i += S * D
-        last_obs = f[i : i + n * D].reshape(n, D)
-        i += n * D
-        logp = f[i : i + S * K].reshape(S, K)
-    except ValueError as err:
-        raise WireError("bad_shape", f"{agent}: sizes {(S, D, A, K)}: {err}") from err
-    i += S * K
-    columns = {
-        C.OBS: obs,
-        C.ACTIONS: actions,
-        C.LOGP: logp,
-        C.REWARDS: f[i:],
-        C.TERMINATED: flags[:S],
-        C.TRUNCATED: flags[S : 2 * S],
-        C.SUCCESS: flags[2 * S :],
-        C.LAST_OBS: last_obs,
-    }
+    columns, values = column_views(m.data, sum(steps), D, A, K, n, agent)
     return AgentColumns(
         agent,
         list(m.policy_id),
@@ -166,7 +131,7 @@ def _agent_columns(m: pb.AgentBlock, n: int) -> AgentColumns:
         [0, *accumulate(steps)],
         A,
         columns,
-        f,
+        values,
         (8 if A == 0 else 4 * A) + 4 * D + 4 * K + 4 + 3,
     )
 

@@ -147,39 +147,51 @@ def unpack_columns(c: pb.Columns, agent: str = "trajectory") -> tuple[dict, np.n
     T, D, A, K = c.steps, c.obs_dim, c.action_dim, c.logp_dim
     if min(T, D, A, K) < 0:
         raise WireError("bad_shape", f"{agent}.columns: negative size in {(T, D, A, K)}")
-    n = T * A + T * D + D + T * K + T  # float32 values
-    start = 0 if A else 8 * T  # Discrete: int64 actions first
+    columns, values = column_views(c.data, T, D, A, K, 1, f"{agent}.columns")
+    columns[C.LAST_OBS] = columns[C.LAST_OBS][0]
+    return columns, values
+
+
+def column_views(
+    data: bytes, rows: int, D: int, A: int, K: int, episodes: int, where: str
+) -> tuple[dict, np.ndarray]:
+    """The eight columns laid out as ``Columns.data`` over ``rows`` steps and ``episodes``
+    rows of ``last_obs`` ([episodes, D]), views of ``data``, and the view of every float
+    value; ``WireError`` if the bytes are not exactly what the sizes (none negative) say,
+    or a bool byte is not 0 or 1. ``where`` names the buffer in the errors."""
+    S = rows
+    n = S * A + S * D + episodes * D + S * K + S  # float32 values
+    start = 0 if A else 8 * S  # Discrete: int64 actions first
     end = start + 4 * n
-    data = c.data
-    if end + 3 * T != len(data):
+    if end + 3 * S != len(data):
         raise WireError(
             "bad_size",
-            f"{agent}.columns: {len(data)} bytes do not hold {T} steps of obs {D}, "
-            f"actions {A}, logp {K} ({end + 3 * T} would)",
+            f"{where}: {len(data)} bytes do not hold {S} steps of obs {D}, actions {A}, "
+            f"logp {K} ({end + 3 * S} would)",
         )
     if data[end:].translate(None, b"\x00\x01"):
-        raise WireError("bad_bool", f"{agent}.columns: bool bytes must be 0 or 1")
+        raise WireError("bad_bool", f"{where}: bool bytes must be 0 or 1")
     f = np.frombuffer(data, F32, n, start)
-    flags = np.frombuffer(data, BOOL, 3 * T, end)
-    i = T * A
-    try:  # numpy refuses a shape whose size overflows, even one with no element (T = 0)
-        actions = f[:i].reshape(T, A) if A else np.frombuffer(data, I64, T)
-        obs = f[i : i + T * D].reshape(T, D)
-        i += T * D
-        last_obs = f[i : i + D]
-        i += D
-        logp = f[i : i + T * K].reshape(T, K)
+    flags = np.frombuffer(data, BOOL, 3 * S, end)
+    i = S * A
+    try:  # numpy refuses a shape whose size overflows, even one with no element (S = 0)
+        actions = f[:i].reshape(S, A) if A else np.frombuffer(data, I64, S)
+        obs = f[i : i + S * D].reshape(S, D)
+        i += S * D
+        last_obs = f[i : i + episodes * D].reshape(episodes, D)
+        i += episodes * D
+        logp = f[i : i + S * K].reshape(S, K)
     except ValueError as err:
-        raise WireError("bad_shape", f"{agent}.columns: sizes {(T, D, A, K)}: {err}") from err
-    i += T * K
+        raise WireError("bad_shape", f"{where}: sizes {(S, D, A, K)}: {err}") from err
+    i += S * K
     columns = {
         C.OBS: obs,
         C.ACTIONS: actions,
         C.LOGP: logp,
         C.REWARDS: f[i:],
-        C.TERMINATED: flags[:T],
-        C.TRUNCATED: flags[T : 2 * T],
-        C.SUCCESS: flags[2 * T :],
+        C.TERMINATED: flags[:S],
+        C.TRUNCATED: flags[S : 2 * S],
+        C.SUCCESS: flags[2 * S :],
         C.LAST_OBS: last_obs,
     }
     return columns, f

@@ -19,9 +19,8 @@ A refused push ends its call with one status, and its reason is counted
   over gRPC's own cap (twice that, plus 1 MiB; a batch of episodes counts whole) is refused
   by gRPC before it reaches us, uncounted;
 - ``INVALID_ARGUMENT``: bytes that are no ``Episode``, ``EpisodeBatch`` or ``EpisodeBlock``
-  (``undecodable``),
-  arrays that do not
-  decode (``learner.contract.wire``) or an episode that does not fit the run
+  (``undecodable``), arrays that do not decode (``learner.contract.wire``,
+  ``learner.contract.blocks``) or an episode that does not fit the run
   (``learner.service.validate``).
 """
 
