@@ -1,7 +1,7 @@
 """``PushEpisodeBlocks``: several episodes of one worker column by column, each taken,
 refused and counted as ``PushEpisodes`` takes one (127.0.0.1, in this process, no Ray),
 and ``validate.block_fits``, the one-pass check, held to ``validate_episode`` episode by
-episode on thousands of mutated blocks."""
+episode on thousands of mutated blocks and mangled bytes, also through the gRPC door."""
 
 from __future__ import annotations
 
@@ -344,18 +344,8 @@ def test_mangled_block_bytes_decode_or_are_refused_never_break(service, usv, sce
     rng = random.Random(f"mangle-{scene}")
     outcomes = {"refused": 0, "decoded": 0}
     for _ in range(2_000):
-        data = bytearray(good)
-        for _ in range(rng.randint(1, 4)):
-            how = rng.randrange(3)
-            i = rng.randrange(len(data))
-            if how == 0:
-                data[i] = rng.randrange(256)
-            elif how == 1:
-                del data[i : i + rng.randint(1, 16)]
-            else:
-                data[i:i] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
         try:
-            block = decode_block(parse_block(bytes(data)))
+            block = decode_block(parse_block(_mangle(rng, good)))
         except WireError:
             outcomes["refused"] += 1
             continue
@@ -363,3 +353,90 @@ def test_mangled_block_bytes_decode_or_are_refused_never_break(service, usv, sce
         want = _all_fit(block, problem.specs, problem.mapping, 0)
         assert block_fits(block, problem.specs, problem.mapping, 0) == want
     assert min(outcomes.values()) > 100
+
+
+def _mangle(rng: random.Random, good: bytes) -> bytes:
+    """One to four random byte flips, cuts and splices of ``good``."""
+    data = bytearray(good)
+    for _ in range(rng.randint(1, 4)):
+        how = rng.randrange(3)
+        i = rng.randrange(len(data))
+        if how == 0:
+            data[i] = rng.randrange(256)
+        elif how == 1:
+            del data[i : i + rng.randint(1, 16)]
+        else:
+            data[i:i] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 8)))
+    return bytes(data)
+
+
+def _expected(core, msg: pb.EpisodeBlock | None) -> tuple[int, str | None]:
+    """What the door must do with ``msg`` (``None``: bytes that are no block): how many of
+    its episodes it takes, and the reason it refuses the next (``None``: it takes all)."""
+    if msg is None:
+        return 0, "undecodable"
+    try:
+        block = decode_block(msg)
+    except WireError as err:
+        return 0, err.reason
+    for i, (ep, _, _) in enumerate(block.items):
+        if block.sizes[i] > 200_000:
+            return i, "too_large"
+        try:
+            core._validate(ep, False)
+        except Rejected as err:
+            return i, err.reason
+    return len(block.items), None
+
+
+def test_mangled_blocks_through_the_door_take_exactly_what_fits(service):
+    """800 mangled blocks of the toy walk, a call each through gRPC: each call takes exactly
+    the episodes before the first one that does not fit (all of them if none), counts that
+    one's reason and ends with its status; a block that does not decode is refused whole.
+    The counts add up, and the buffer holds only episodes that fit."""
+    core, _, port = service
+    good = encode_block(toy_episodes(core, 3), "inc").SerializeToString()
+    rng = random.Random("door")
+    channel = grpc.insecure_channel(f"127.0.0.1:{port}")
+    raw = channel.stream_unary(BLOCKS)
+    seen = {"all taken": 0, "some taken": 0, "none taken": 0}
+    try:
+        for case in range(800):
+            data = _mangle(rng, good)
+            try:
+                msg = parse_block(data)
+            except WireError:
+                msg = None
+            if msg is not None:  # a worker of its own: no episode a duplicate of another case's
+                msg.worker_id = msg.incarnation = f"w{case}"
+                data = msg.SerializeToString()
+            taken, reason = _expected(core, msg)
+            before = core.status()
+            try:
+                raw(iter([data]), metadata=META)
+                got = None
+            except grpc.RpcError as err:
+                got = err.details().split(":", 1)[0]
+            after = core.status()
+            assert got == reason, case
+            rejected = after["episodes_rejected"] - before["episodes_rejected"]
+            assert rejected == (reason is not None), case
+            if reason is not None:
+                assert (
+                    after["rejected_by_reason"][reason]
+                    == before["rejected_by_reason"].get(reason, 0) + 1
+                )
+            took = (after["episodes_received"] - after["episodes_rejected"]) - (
+                before["episodes_received"] - before["episodes_rejected"]
+            )
+            assert took == taken, case
+            n = len(msg.scene_id) if msg is not None else 0
+            seen["all taken" if reason is None else "some taken" if taken else "none taken"] += 1
+            assert taken <= n
+    finally:
+        channel.close()
+    s = core.status()
+    assert counts_add_up(s)
+    for ep in core._buffer:
+        core._validate(ep, False)  # raises if one that does not fit got in
+    assert min(seen.values()) > 20, seen
