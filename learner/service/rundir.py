@@ -77,10 +77,14 @@ class RunDir:
         self._tb_videos.flush()
 
     def metrics(self) -> list[dict[str, Any]]:
+        """The rows logged so far. A last line without its newline is not a row yet: a
+        learner is still writing it (a reader can see a write in progress page by page), or a
+        kill cut it short (``truncate_metrics`` on resume then drops it)."""
         path = self.path / "metrics.jsonl"
         if not path.exists():
             return []
-        return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        whole = path.read_text().split("\n")[:-1]
+        return [json.loads(line) for line in whole if line.strip()]
 
     def truncate_metrics(self, updates: int) -> None:
         """Keep only the lines up to ``updates`` (on resume: drop lines logged after

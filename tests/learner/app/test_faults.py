@@ -503,3 +503,18 @@ def test_network_drop_retries_with_backoff_and_trains_nothing_twice(tmp_path, mo
     buffered = sorted(index_of[id(ep)] for ep in core._buffer)
     assert sorted(trained + buffered) == sorted(accepted)
     assert counts_add_up(s)
+
+
+def test_a_metrics_line_cut_short_is_no_row_and_a_resume_drops_it(tmp_path):
+    """A reader that meets a row still being written (or one a kill cut short) sees the rows
+    before it; truncating on resume drops it, and the next row starts a line of its own."""
+    rundir = RunDir(tmp_path, tensorboard=False)
+    for updates in (1, 2):
+        rundir.log({"updates": updates, "charts/env_steps": 100 * updates})
+    with open(tmp_path / "metrics.jsonl", "a") as f:
+        f.write('{"updates": 3, "charts/env_st')  # the start of a row, as a kill leaves it
+    assert [r["updates"] for r in rundir.metrics()] == [1, 2]
+    rundir.truncate_metrics(2)
+    rundir.log({"updates": 3, "charts/env_steps": 300})
+    assert [r["updates"] for r in rundir.metrics()] == [1, 2, 3]
+    assert (tmp_path / "metrics.jsonl").read_text().count("\n") == 3
