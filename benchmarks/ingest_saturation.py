@@ -31,11 +31,11 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+# the two scripts beside this one: Python puts a script's own folder first on the path
+import ingest_client
+import throughput
 
-import ingest_client  # noqa: E402
-import throughput  # noqa: E402
+HERE = Path(__file__).resolve().parent
 
 DEFAULT_OUT = HERE / "results" / "ingest_saturation.json"
 DEFAULT_FIGURE = HERE.parent / "docs" / "scaling_saturation.png"
