@@ -12,3 +12,5 @@ import-linter contracts, checked by the test suite):
 - ``learner.app``: the composition root: the serial and the distributed driver and the
   ``mpo`` command line; the only package that imports ``scene_workers``.
 """
+
+__version__ = "0.2.0"  # the one version of the package: pyproject.toml reads it

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from learner import __version__
 from learner.app.cli import evaluate, ops, plot, scene, serve, train
 from learner.contract.config import ConfigError
 
@@ -37,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="mpo",
         description="MPO: multi-agent PPO over many parallel MuJoCo scenes.",
     )
+    parser.add_argument("--version", action="version", version=f"mpo {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     train.add_parser(sub)
     ops.add_parsers(sub)
