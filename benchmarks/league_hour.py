@@ -1,5 +1,5 @@
 """The default distributed ``mpo train`` (USV duel, MPO, the self-play league) for at most
-an hour, then evaluated against the scripted players; issue 11's bar.
+an hour, then evaluated against the scripted players, whose success rates are the bar.
 
     python benchmarks/league_hour.py                         # pure self-play league
     python benchmarks/league_hour.py --scripted-ratio 0.2    # scripted players mixed in

@@ -1,5 +1,5 @@
 """The default distributed ``mpo train --env soccer`` for at most an hour, then 1000
-episodes per match against the scripted players; issue 12's bar.
+episodes per match against the scripted players, whose rates are the bar.
 
     python benchmarks/soccer_hour.py                            # the defaults
     python benchmarks/soccer_hour.py --config shaping.yaml      # plus your settings

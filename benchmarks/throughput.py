@@ -1,6 +1,6 @@
 """Throughput of the actor-learner runtime on the USV duel (attacker and defender, actors
-and critics of the ``PPOConfig`` defaults: 3 x 128 now, 3 x 256 when the committed
-``benchmarks/results/throughput*.json`` were measured). Each number, what it measures:
+and critics of the ``PPOConfig`` defaults, 3 x 128; each result file under
+``benchmarks/results/`` records its width in ``config.ppo``). Each number, what it measures:
 
 1. ``tight``: one ``SceneRunner`` in this process playing whole episodes with ``NumpyActor``
    inference of ``PPOAlgorithm``'s exported weights, sampling and recording included, no
@@ -100,11 +100,11 @@ ENV = "usv"
 MEASUREMENTS = ("tight", "system", "train", "update", "broadcast", "ingest")
 TOKEN = "benchmark-token"
 TIGHT_TARGET = 15_000.0  # env steps/s of one scene on one core
-INGEST_TARGET = 1_000_000  # env steps/s into one learner from client processes (issue 14)
+INGEST_TARGET = 1_000_000  # env steps/s into one learner from client processes
 SYSTEM_TARGET = 0.80  # accepted steps/s of M = 2 ingesting, over 2 x tight
 TRAIN_TARGET = 2_000.0  # env steps/s end to end, training
 UPDATE_TARGET = 0.90  # learner samples/s over bare torch samples/s
-FAST_TARGET = 2.0  # fast-path samples/s over bare torch samples/s (issue 14)
+FAST_TARGET = 2.0  # fast-path samples/s over bare torch samples/s
 COLUMNS = ("measurement", "value", "unit", "target", "ratio/pass")
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 

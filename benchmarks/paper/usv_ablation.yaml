@@ -1,4 +1,4 @@
-# The ablation of issue 11: which part of MPO earns what. Each method is MPO (env v1, the
+# The ablation: which part of MPO earns what. Each method is MPO (env v1, the
 # league, the defaults) with one part taken away or changed; same M, budget, seeds and
 # evaluation as usv_methods, whose MPO and PPO runs this experiment shares (runs_from).
 title: "USV duel: ablation of MPO's parts"
