@@ -21,6 +21,8 @@ from typing import Any
 import torch
 import yaml
 
+from learner.contract.players import parse_player
+
 LATEST = "latest.pt"
 _TEMP = re.compile(r"\..+\.[a-z0-9_]{8}")  # tempfile.mkstemp(prefix=f".{name}.")
 
@@ -55,9 +57,8 @@ class RunDir:
 
                 self._tb = SummaryWriter(str(self.path / "tb"))
             step = int(row.get("charts/env_steps", 0))
-            for key, value in clean.items():
-                if isinstance(value, int | float) and value is not None:
-                    self._tb.add_scalar(key, value, step)
+            for key, value in tensorboard_scalars(clean).items():
+                self._tb.add_scalar(key, value, step)
             self._tb.flush()
 
     def log_video(self, tag: str, gif: bytes, size: tuple[int, int], step: int) -> None:
@@ -139,6 +140,41 @@ class RunDir:
             if writer is not None:
                 writer.close()
         self._tb = self._tb_videos = None
+
+
+def tensorboard_scalars(row: dict[str, Any]) -> dict[str, float]:
+    """The numbers of a metrics row that TensorBoard gets: all of them but the Elo of each
+    league snapshot (``league/<pid>@v<n>/elo``: a new tag for every snapshot taken, hundreds
+    in a run), which ``metrics.jsonl`` keeps. In their place, per policy, the best and the
+    mean Elo of its current pool (``league/<pid>/pool_elo_best``, ``.../pool_elo_mean``);
+    the Elo of each policy's latest weights and of the scripted players stay as they are."""
+    out: dict[str, float] = {}
+    pools: dict[str, list[float]] = {}
+    for key, value in row.items():
+        if not isinstance(value, int | float):
+            continue
+        pid = _snapshot_of(key)
+        if pid:
+            pools.setdefault(pid, []).append(float(value))
+        else:
+            out[key] = value
+    for pid, ratings in sorted(pools.items()):
+        out[f"league/{pid}/pool_elo_best"] = max(ratings)
+        out[f"league/{pid}/pool_elo_mean"] = sum(ratings) / len(ratings)
+    return out
+
+
+def _snapshot_of(key: str) -> str:
+    """The policy whose snapshot's Elo ``key`` is (``league/attacker@v12/elo`` ->
+    ``attacker``), or "" for any other key."""
+    player = key.removeprefix("league/").removesuffix("/elo")
+    if key != f"league/{player}/elo":
+        return ""
+    try:
+        kind, pid, _ = parse_player(player)
+    except ValueError:
+        return ""
+    return pid if kind == "snapshot" else ""
 
 
 def atomic_write_bytes(path: Path, data: bytes, mode: int | None = None) -> None:
