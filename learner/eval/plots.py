@@ -16,7 +16,8 @@ def plot_learning_curve(
     rows: list[dict[str, Any]], path: str | Path, scripted: dict[str, Any] | None = None
 ) -> Path:
     """Mean episode return and success rate per policy in its training games against env
-    steps, and, when the run evaluated during training, each agent's success rate against
+    steps (a rolling mean over ``smoothing_window`` updates, the raw values faint behind
+    it), and, when the run evaluated during training, each agent's success rate against
     the scripted players with its 95 % band (``scripted``: their own rates, as lines).
 
     No success panel when no training episode of the run succeeded: an env that reports
@@ -37,15 +38,16 @@ def plot_learning_curve(
     fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 4), dpi=100, squeeze=False)
     axes = list(axes[0])
     ax_r = axes[0]
-    for pid in pids:
-        ax_r.plot(steps, [r.get(f"{pid}/charts/episodic_return") for r in rows], label=pid)
+    for i, pid in enumerate(pids):
+        returns = [r.get(f"{pid}/charts/episodic_return") for r in rows]
+        _smoothed(ax_r, steps, returns, pid, f"C{i}")
     title = "return (self-play)" if succeeded else "return (self-play; no episode succeeded)"
     ax_r.set(xlabel="env steps", ylabel="mean episode return", title=title)
     if succeeded:
         ax_s = axes[1]
-        for pid in pids:
+        for i, pid in enumerate(pids):
             suc = [r.get(f"{pid}/charts/success_rate") for r in rows]
-            ax_s.plot(steps, [100 * s if s is not None else None for s in suc], label=pid)
+            _smoothed(ax_s, steps, [100 * s if s is not None else None for s in suc], pid, f"C{i}")
         ax_s.set(
             xlabel="env steps",
             ylabel="success rate (%)",
@@ -55,6 +57,7 @@ def plot_learning_curve(
     if agents:
         _eval_panel(axes[-1], rows, agents, scripted or {})
     for ax in axes:
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 1.5M, not 1.5 and 1e6
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
@@ -62,6 +65,40 @@ def plot_learning_curve(
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def smoothing_window(points: int) -> int:
+    """The rolling mean's window for a curve of ``points`` points: a twentieth of them
+    (1, no smoothing, under 40 points), so that a long run's curve is as smooth as a short
+    one's."""
+    return max(1, points // 20)
+
+
+def rolling_mean(values: list[float], window: int) -> list[float]:
+    """The mean of each value and the ``window - 1`` before it (of those there are, at the
+    start): a trailing rolling mean, as TensorBoard's and W&B's smoothing lags."""
+    import numpy as np
+
+    sums = np.cumsum(np.concatenate([[0.0], np.asarray(values, float)]))
+    ends = np.arange(1, len(values) + 1)
+    starts = np.maximum(ends - window, 0)
+    return list((sums[ends] - sums[starts]) / (ends - starts))
+
+
+def _smoothed(ax, x: list[float], y: list[float | None], label: str, color: str) -> None:
+    """The rolling mean of ``y`` (``smoothing_window`` points; the points without a value
+    left out) as the line, named with its window, the raw points faint behind it."""
+    pts = [(a, b) for a, b in zip(x, y, strict=True) if b is not None]
+    if not pts:
+        return
+    xs, ys = (list(v) for v in zip(*pts, strict=True))
+    window = smoothing_window(len(ys))
+    if window == 1:
+        ax.plot(xs, ys, color=color, label=label)
+        return
+    ax.plot(xs, ys, color=color, alpha=0.25, lw=0.8)
+    smooth = rolling_mean(ys, window)
+    ax.plot(xs, smooth, color=color, label=f"{label}, rolling mean of {window} updates")
 
 
 def _eval_panel(ax, rows: list[dict[str, Any]], agents: list[str], scripted: dict) -> None:
@@ -108,8 +145,7 @@ def _grid_mean(runs: list[list[dict[str, Any]]], x_key: str, y_key: str, smooth:
             continue
         x, y = (np.asarray(v, float) for v in zip(*pts, strict=True))
         if smooth > 1:
-            kernel = np.ones(min(smooth, len(y))) / min(smooth, len(y))
-            y = np.convolve(np.pad(y, (len(kernel) - 1, 0), mode="edge"), kernel, "valid")
+            y = np.asarray(rolling_mean(list(y), smooth))
         series.append((x, y))
     if not series:
         return None
