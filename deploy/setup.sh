@@ -4,7 +4,8 @@
 # missing, a virtual environment in .venv, and the project with its dependencies.
 #
 #   bash deploy/setup.sh          # runtime only
-#   bash deploy/setup.sh --test   # plus the test tools (pytest, hypothesis, grpcio-tools, ruff)
+#   bash deploy/setup.sh --test   # plus the test tools (pytest, hypothesis, grpcio-tools, ruff,
+#                                 # the docs site's MkDocs and Playwright, and Chromium for it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -20,6 +21,21 @@ if ! ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then
   else
     echo "setup: libEGL is missing; install your system's libegl1 and Mesa drivers" \
          "(Debian: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri) to render frames" >&2
+  fi
+fi
+
+# The docs tests open the built site in Chromium (tests/docs/test_site_browser.py drives the
+# system's binary; Playwright never downloads one).
+if [ -n "$extras" ] && ! command -v chromium-headless-shell >/dev/null 2>&1 \
+   && ! command -v chromium >/dev/null 2>&1; then
+  if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    echo "setup: installing chromium-headless-shell for the docs site's browser test" >&2
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium-headless-shell >/dev/null
+  else
+    echo "setup: Chromium is missing; the docs site's browser test will be skipped until it" \
+         "is installed (Debian: apt-get install chromium-headless-shell; or set CHROMIUM" \
+         "to a Chromium binary)" >&2
   fi
 fi
 
