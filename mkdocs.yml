@@ -36,17 +36,17 @@ nav:
   - Getting started: getting-started.md
   - Concepts: concepts.md
   - Guides:
-      - guides/training.md
-      - guides/own-env.md
-      - guides/evaluating.md
-      - guides/cluster.md
-      - guides/serving.md
-      - guides/monitoring.md
+      - Training: guides/training.md
+      - Your own env: guides/own-env.md
+      - Evaluating: guides/evaluating.md
+      - A Ray cluster and KubeRay: guides/cluster.md
+      - Serving a policy: guides/serving.md
+      - Monitoring: guides/monitoring.md
   - Reference:
-      - reference/config.md
-      - reference/cli.md
-      - reference/api.md
-      - reference/wire.md
+      - Configuration: reference/config.md
+      - Command line: reference/cli.md
+      - Python API: reference/api.md
+      - Wire format: reference/wire.md
   - Results: results.md
   - Scaling: scaling.md
   - GPU check: device_check.md

@@ -3,7 +3,7 @@
 # for `docker.image` in deploy/cluster.yaml, if you would rather not install at `ray up`).
 # Build it from the repository root:
 #
-#   docker build -f deploy/Dockerfile -t mpo:0.1.0 .
+#   docker build -f deploy/Dockerfile -t mpo:0.2.0 .
 #
 # For a GPU learner, build FROM rayproject/ray:2.61.0-py311-gpu and pass the CUDA wheel index
 # of torch that matches its CUDA version: --build-arg TORCH_INDEX=<that index>.

@@ -42,7 +42,7 @@ spec:
       spec:
         containers:
           - name: ray-head
-            image: mpo:0.1.0
+            image: mpo:0.2.0
             imagePullPolicy: IfNotPresent
             env:
               - name: MUJOCO_GL
@@ -96,7 +96,7 @@ spec:
         spec:
           containers:
             - name: ray-worker
-              image: mpo:0.1.0
+              image: mpo:0.2.0
               imagePullPolicy: IfNotPresent
               env:
                 - name: MUJOCO_GL

@@ -51,7 +51,7 @@ spec:
         spec:
           containers:
             - name: ray-head
-              image: mpo:0.1.0
+              image: mpo:0.2.0
               imagePullPolicy: IfNotPresent
               env:
                 - name: MPO_SERVE_TOKEN
@@ -99,7 +99,7 @@ spec:
           spec:
             containers:
               - name: ray-worker
-                image: mpo:0.1.0
+                image: mpo:0.2.0
                 imagePullPolicy: IfNotPresent
                 env:
                   - name: MPO_SERVE_TOKEN

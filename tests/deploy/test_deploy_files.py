@@ -44,7 +44,9 @@ def pins() -> dict[str, str]:
         name, sep, version = requirement.partition("==")
         if sep:
             found[re.sub(r"\[.*\]", "", name).strip()] = version.strip()
-    found["mpo-marl"] = project["version"]
+    # the version's one source (pyproject.toml reads it: [tool.setuptools.dynamic])
+    init = (ROOT / "learner" / "__init__.py").read_text()
+    found["mpo-marl"] = re.search(r'^__version__ = "([^"]+)"', init, re.M).group(1)
     return found
 
 
