@@ -9,7 +9,7 @@ from typing import Any
 from learner.contract.config import TrainConfig
 from learner.contract.inference import ActorWeights
 from learner.contract.problem import Problem, has_scripted
-from learner.eval.evaluate import evaluate, evaluate_teams
+from learner.eval.evaluate import evaluate, evaluate_teams, reports_success
 from learner.eval.matchup import Side
 from learner.eval.plots import plot_learning_curve
 from learner.eval.recording import Recording, record_episode
@@ -131,24 +131,51 @@ def write_summary(
     ``summary.json`` (``counters``, the episode accounting ``counts`` of
     ``episode_accounting``, the evaluations, then ``extra``) and the learning curve.
     Without ``counts`` (the serial trainer: no wire, nothing refused or lost), every
-    episode of ``counters["episodes"]`` was received and trained."""
+    episode of ``counters["episodes"]`` was received and trained.
+
+    ``measure``: ``"success_rate"``, or ``"return"`` for an env that reports no success
+    (``reports_success``: ``gym:InvertedPendulum-v5``, say): then each evaluation gives
+    the mean episode return with its spread (``return_std``, ``return_ci95``) and no
+    success rate."""
     if counts is None:
         n = int(counters["episodes"])
         counts = episode_accounting(
             {f"episodes_{k}": n if k in ("received", "trained") else 0 for k in ACCOUNTING}
         )
+    rows = run.metrics()
+    evaluations = {
+        "untrained": untrained,
+        "trained": scripted_eval(cfg, problem, weights),
+        "scripted": scripted_eval(cfg, problem, None),
+    }
+    measure = "success_rate"
+    if not reports_success(cfg.env, problem.agents, rows, *evaluations.values()):
+        measure = "return"
+        evaluations = {key: _returns_only(e) for key, e in evaluations.items()}
     summary = {
         **counters,
         "counts": counts,
         "eval_episodes": cfg.eval_episodes,
-        "untrained": untrained,
-        "trained": scripted_eval(cfg, problem, weights),
-        "scripted": scripted_eval(cfg, problem, None),
+        "measure": measure,
+        **evaluations,
         **(extra or {}),
     }
     run.write_json("summary.json", summary)
-    plot_learning_curve(run.metrics(), run.path / "learning_curve.png", summary["scripted"])
+    plot_learning_curve(rows, run.path / "learning_curve.png", summary["scripted"])
     return summary
+
+
+SUCCESS_KEYS = ("success_rate", "ci95", "successes")  # what an env without success lacks
+
+
+def _returns_only(evaluation: dict[str, Any] | None) -> dict[str, Any] | None:
+    """An evaluation's results without their success rates (all 0: nothing reported one)."""
+    if evaluation is None:
+        return None
+    return {
+        agent: {k: v for k, v in r.items() if k not in SUCCESS_KEYS}
+        for agent, r in evaluation.items()
+    }
 
 
 def progress_bar(total: int, initial: int = 0, enabled: bool = True):
@@ -177,7 +204,9 @@ def progress_text(row: dict[str, Any]) -> str:
 
 
 def format_summary(summary: dict[str, Any]) -> str:
-    """The end-of-run table: success rate per agent, untrained vs trained vs scripted."""
+    """The end-of-run table: success rate per agent, untrained vs trained vs scripted; for
+    an env that reports no success (``measure`` ``"return"``), the mean episode return with
+    its 95 % interval instead."""
     lines = [
         f"env steps {summary['env_steps']:,}  updates {summary['updates']}  "
         f"wall {summary['wall_seconds']:.0f}s  eval episodes {summary['eval_episodes']}"
@@ -192,6 +221,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     trained = summary.get("trained") or {}
     if not trained:
         return "\n".join(lines)
+    if summary.get("measure") == "return":
+        return "\n".join(lines + _return_table(summary))
     lines.append(
         f"{'agent (vs scripted others)':<30}{'untrained':>10}{'trained':>10}{'scripted':>10}"
     )
@@ -202,3 +233,26 @@ def format_summary(summary: dict[str, Any]) -> str:
             cells.append(f"{100 * r['success_rate']:9.1f}%" if r else f"{'-':>10}")
         lines.append(f"{agent:<30}{''.join(cells)}")
     return "\n".join(lines)
+
+
+def _return_table(summary: dict[str, Any]) -> list[str]:
+    """Mean episode return ± the half width of its 95 % interval, per agent: untrained vs
+    trained (vs scripted, where the env has scripted players)."""
+    columns = ["untrained", "trained"] + (["scripted"] if summary.get("scripted") else [])
+    lines = [
+        "mean episode return ± its 95 % interval (the env reports no success)",
+        f"{'agent':<30}" + "".join(f"{c:>22}" for c in columns),
+    ]
+    for agent in summary["trained"]:
+        cells = []
+        for key in columns:
+            r = (summary.get(key) or {}).get(agent)
+            if not r:
+                cells.append(f"{'-':>22}")
+                continue
+            mean = r["return_mean"]
+            low, high = r.get("return_ci95", [mean, mean])
+            cell = f"{mean:.2f} ± {(high - low) / 2:.2f}"
+            cells.append(f"{cell:>22}")
+        lines.append(f"{agent:<30}{''.join(cells)}")
+    return lines

@@ -1,6 +1,6 @@
 """The evaluation curve of a run, read from its ``metrics.jsonl`` rows: the points
-logged during training against fixed opponents (``eval/...``) and when a bar was first
-crossed."""
+logged during training against fixed opponents (``eval/...``), when a bar was first
+crossed, and whether any training episode succeeded at all."""
 
 from __future__ import annotations
 
@@ -33,3 +33,15 @@ def first_crossing(
         if value is not None and (value > bar if strict else value >= bar):
             return {"env_steps": row["charts/env_steps"], "seconds": row["time"], "rate": value}
     return None
+
+
+def success_seen(rows: list[dict[str, Any]]) -> bool:
+    """Whether any training episode of the run succeeded: a ``<policy>/charts/success_rate``
+    above 0 in some row (``None``, 0 and absent alike: none seen). An env that reports no
+    success (gymnasium's MuJoCo tasks) never shows one."""
+    return any(
+        (value or 0) > 0
+        for r in rows
+        for key, value in r.items()
+        if key.endswith("/charts/success_rate")
+    )

@@ -15,6 +15,7 @@ from typing import Any
 from learner.contract.inference import ActorWeights
 from learner.contract.mapping import PolicyMapping
 from learner.contract.problem import has_scripted
+from learner.eval.curves import success_seen
 from learner.eval.matchup import Side, goal_difference, play
 
 
@@ -44,6 +45,29 @@ def evaluate(
         sides[agent] = learned or scripted
         results[agent] = play(env_name, env_config, sides, episodes, seed)[agent].summary()
     return results
+
+
+def any_success(*evaluations: dict[str, dict[str, Any]] | None) -> bool:
+    """Whether an episode of any of these evaluations (``evaluate``'s results, or None)
+    succeeded."""
+    return any(r.get("successes", 0) > 0 for e in evaluations if e for r in e.values())
+
+
+def reports_success(
+    env_name: str,
+    agents: list[str],
+    rows: list[dict[str, Any]],
+    *evaluations: dict[str, dict[str, Any]] | None,
+) -> bool:
+    """Whether the env reports success. An env of ours, with its scripted players (usv,
+    soccer), does. Another (``gym:<id>``, a factory) is known by its episodes: it does if
+    one succeeded, in training (the run's metrics ``rows``) or in ``evaluations``. A
+    gymnasium env without ``info["success"]`` (``gym:InvertedPendulum-v5``) never shows
+    one: ``envs.gym_scene`` reports False, so its success rates are 0 by default, not by
+    play."""
+    if has_scripted(env_name, agents):
+        return True
+    return success_seen(rows) or any_success(*evaluations)
 
 
 def teams(env_name: str, env_config: dict[str, Any], agents: list[str]) -> dict[str, list[str]]:

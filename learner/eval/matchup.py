@@ -179,25 +179,47 @@ class Tally:
     episodes: int = 0
     successes: int = 0
     return_sum: float = 0.0
+    return_sq_sum: float = 0.0  # the sum of the squared returns, for their spread
     outcomes: Counter = field(default_factory=Counter)
 
     def add(self, other: Tally) -> None:
         self.episodes += other.episodes
         self.successes += other.successes
         self.return_sum += other.return_sum
+        self.return_sq_sum += other.return_sq_sum
         self.outcomes.update(other.outcomes)
 
+    def add_return(self, episode_return: float) -> None:
+        self.return_sum += episode_return
+        self.return_sq_sum += episode_return * episode_return
+
     def summary(self) -> dict[str, Any]:
+        """The success rate with its Wilson interval, and the mean episode return with its
+        sample standard deviation and normal 95 % interval (``return_interval``)."""
         n = max(self.episodes, 1)
         lo, hi = wilson(self.successes, self.episodes)
+        spread = return_interval(self.return_sum, self.return_sq_sum, self.episodes)
         return {
             "success_rate": self.successes / n,
             "ci95": [lo, hi],
             "successes": self.successes,
             "episodes": self.episodes,
             "return_mean": self.return_sum / n,
+            "return_std": spread["std"],
+            "return_ci95": spread["ci95"],
             "outcomes": dict(sorted(self.outcomes.items())),
         }
+
+
+def return_interval(total: float, sq_total: float, n: int, z: float = 1.96) -> dict[str, Any]:
+    """The mean of ``n`` episode returns from their sum and their sum of squares: its sample
+    standard deviation (n - 1) and the normal 95 % interval mean +- z * sd / sqrt(n) (for
+    z = 1.96). One episode, or none: a spread of 0."""
+    mean = total / max(n, 1)
+    var = max(sq_total - n * mean * mean, 0.0) / (n - 1) if n > 1 else 0.0
+    std = math.sqrt(var)
+    half = z * std / math.sqrt(max(n, 1))
+    return {"mean": mean, "std": std, "ci95": [mean - half, mean + half]}
 
 
 def seat_policies(env, sides: dict[str, Side]) -> tuple[dict[str, str], dict[str, ActorWeights]]:
@@ -271,7 +293,7 @@ def play(
                 traj, t = ep.trajectories[agent], tallies[agent]
                 t.episodes += 1
                 t.successes += int(traj.succeeded)
-                t.return_sum += traj.episode_return
+                t.add_return(traj.episode_return)
                 t.outcomes[ep.outcome.get(agent, "")] += 1
         return tallies
     finally:

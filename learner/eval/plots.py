@@ -11,6 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.ticker import EngFormatter  # noqa: E402
 
+from learner.eval.curves import success_seen  # noqa: E402
+
 
 def plot_learning_curve(
     rows: list[dict[str, Any]], path: str | Path, scripted: dict[str, Any] | None = None
@@ -31,9 +33,7 @@ def plot_learning_curve(
     pids = sorted(
         {k.split("/")[0] for r in rows for k in r if k.endswith("/charts/episodic_return")}
     )
-    succeeded = any(
-        r.get(f"{pid}/charts/success_rate") or 0 for r in rows for pid in pids
-    )  # None, 0 and absent alike: no success seen
+    succeeded = success_seen(rows)
     panels = 1 + succeeded + bool(agents)
     fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 4), dpi=100, squeeze=False)
     axes = list(axes[0])

@@ -4,6 +4,8 @@ never arrived (lost, abandoned), with the reasons of the refusals."""
 
 import json
 
+import pytest
+
 from learner.app.summary import ACCOUNTING, episode_accounting, format_summary, write_summary
 from learner.contract.problem import build_problem
 from learner.service.rundir import RunDir
@@ -58,3 +60,69 @@ def test_a_serial_run_accounts_for_every_episode_as_trained(tmp_path):
     assert counts["episodes_received"] == counts["episodes_trained"] == 57
     assert sum(counts[f"episodes_{k}"] for k in ACCOUNTING) == 2 * 57
     assert counts_add_up(counts)
+
+
+SUCCESS_SUMMARY = {
+    "env_steps": 3_000_000,
+    "updates": 732,
+    "wall_seconds": 3600.0,
+    "eval_episodes": 200,
+    "trained": {"attacker": {"success_rate": 0.4}, "defender": {"success_rate": 0.365}},
+    "untrained": {"attacker": {"success_rate": 0.1}, "defender": {"success_rate": 0.0}},
+    "scripted": {"attacker": {"success_rate": 0.55}, "defender": {"success_rate": 0.2}},
+}
+
+
+def test_an_env_with_success_keeps_the_success_table():
+    for summary in (SUCCESS_SUMMARY, {**SUCCESS_SUMMARY, "measure": "success_rate"}):
+        assert format_summary(summary).splitlines()[1:] == [
+            "agent (vs scripted others)     untrained   trained  scripted",
+            "attacker                           10.0%     40.0%     55.0%",
+            "defender                            0.0%     36.5%     20.0%",
+        ]
+
+
+def test_an_env_without_success_gets_the_mean_returns_with_their_intervals():
+    summary = {
+        "env_steps": 60_000,
+        "updates": 15,
+        "wall_seconds": 50.0,
+        "eval_episodes": 100,
+        "measure": "return",
+        "untrained": {"agent": {"return_mean": 9.5, "return_ci95": [9.0, 10.0]}},
+        "trained": {"agent": {"return_mean": 1000.0, "return_ci95": [1000.0, 1000.0]}},
+        "scripted": {},
+    }
+    assert format_summary(summary).splitlines()[1:] == [
+        "mean episode return ± its 95 % interval (the env reports no success)",
+        "agent                                      untrained               trained",
+        "agent                                    9.50 ± 0.50        1000.00 ± 0.00",
+    ]
+
+
+@pytest.mark.slow
+def test_a_gymnasium_run_reports_returns_not_a_success_rate_of_0(tmp_path, capsys):
+    """gym:InvertedPendulum-v5 reports no success: the closing table and summary.json give
+    the mean episode return, untrained vs trained, each with its 95 % interval."""
+    from learner.app.cli.main import main
+
+    (tmp_path / "cfg.yaml").write_text("eval_episodes: 8\nsteps_per_round: 1024\nscenes: 1\n")
+    argv = ["train", "--serial", "--env", "gym:InvertedPendulum-v5", "--steps", "2000"]
+    argv += ["--config", str(tmp_path / "cfg.yaml"), "--no-progress", "--out", str(tmp_path / "r")]
+    assert main(argv) == 0
+    out = capsys.readouterr().out.splitlines()
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["measure"] == "return"
+    table = out[out.index(next(x for x in out if x.startswith("mean episode return"))) :]
+    assert not any("%" in line for line in table[1:])
+    assert table[1].split() == ["agent", "untrained", "trained"]
+    cells = table[2].split()
+    assert cells[0] == "agent" and cells[2] == cells[5] == "±"
+    for key, mean, half in (("untrained", cells[1], cells[3]), ("trained", cells[4], cells[6])):
+        r = summary[key]["agent"]
+        assert "success_rate" not in r and "ci95" not in r and "successes" not in r
+        assert r["episodes"] == 8
+        low, high = r["return_ci95"]
+        assert low <= r["return_mean"] <= high
+        assert (mean, half) == (f"{r['return_mean']:.2f}", f"{(high - low) / 2:.2f}")
+        assert r["return_mean"] >= 1.0  # +1 a step the pole stays up: at least one step

@@ -95,7 +95,14 @@ def test_ray_workers_give_the_same_result(runs, ray_session):
     (serial,) = play_matches([match], workers=1)
     (parallel,) = play_matches([match], workers=3)
     for agent in sides:
-        assert parallel[agent].summary() == serial[agent].summary()
+        got, want = parallel[agent].summary(), serial[agent].summary()
+        spread = ("return_mean", "return_std", "return_ci95")  # sums in another order
+        assert {k: v for k, v in got.items() if k not in spread} == {
+            k: v for k, v in want.items() if k not in spread
+        }
+        assert got["return_mean"] == pytest.approx(want["return_mean"], rel=1e-9)
+        assert got["return_std"] == pytest.approx(want["return_std"], rel=1e-9)
+        assert got["return_ci95"] == pytest.approx(want["return_ci95"], rel=1e-9)
 
 
 def test_eval_writes_rates_with_intervals(runs, tmp_path, capsys):
