@@ -16,10 +16,17 @@ from typing import Any
 import numpy as np
 import torch
 
+from learner.algo import diagnostics
 from learner.algo.gae import gae
 from learner.algo.networks import Actor, Critic
 from learner.algo.ppo_fast import train_stacked
-from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
+from learner.algo.ppo_loss import (
+    LEARNER_LOGP,
+    LOG_RHO,
+    explained_variance,
+    surrogate_loss,
+    value_loss,
+)
 from learner.algo.selector import Selected, select, snapshot_donors
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig, SelectorConfig
@@ -79,13 +86,23 @@ class PPOAlgorithm:
             trained = self.trainer(batches, lr, ent_coef)
         elif self.cfg.fast_update:  # the same minibatches and math, the policies stacked
             trained = train_stacked(
-                batches, self.actors, self.critics, self.optims, self.cfg, self.rng, ent_coef
+                batches,
+                self.actors,
+                self.critics,
+                self.optims,
+                self.cfg,
+                self.rng,
+                ent_coef,
+                split=True,
             )
         else:
-            trained = {pid: self.train_batch(pid, b, ent_coef) for pid, b in batches.items()}
+            trained = {
+                pid: self.train_batch(pid, b, ent_coef, split=True) for pid, b in batches.items()
+            }
         for pid, out in trained.items():
             for key, value in out.items():
-                stats[f"{pid}/losses/{key}"] = value
+                section = "selector" if key in diagnostics.RATIO_KEYS else "losses"
+                stats[f"{pid}/{section}/{key}"] = value
             stats[f"{pid}/charts/learning_rate"] = lr
             stats[f"{pid}/charts/ent_coef"] = ent_coef
         self.version += 1
@@ -95,15 +112,27 @@ class PPOAlgorithm:
         self, episodes: list[Episode]
     ) -> tuple[dict[str, dict[str, torch.Tensor]], dict[str, float]]:
         """The round's training batch of each policy (the selector's choice, with advantages
-        and returns, unlikely borrowed steps dropped) and the selector's counts."""
+        and returns, unlikely borrowed steps dropped) and the selector's counts, with what
+        the batch says of own and borrowed steps apart (``diagnostics.batch_stats``)."""
         donors = snapshot_donors(episodes, self.kinds)
-        chosen, counts = select(episodes, self.kinds, self.selector_cfg, donors)
+        chosen, counts = select(episodes, self.kinds, self.selector_cfg, donors, self.version)
         batches = {}
+        stats: dict[str, float] = {}
         for pid, items in chosen.items():
             if items:
-                batches[pid] = self.batch(pid, items)
-                counts[pid].dropped_steps = self.drop_unlikely(pid, batches[pid])
-        stats: dict[str, float] = {}
+                batches[pid] = b = self.batch(pid, items)
+                counts[pid].dropped_steps = self.drop_unlikely(pid, b)
+                measured = diagnostics.batch_stats(
+                    b[C.ADVANTAGES],
+                    b[C.VALUES],
+                    b[C.RETURNS],
+                    b[LOG_RHO],
+                    b[C.BORROWED],
+                    self.cfg.eps(),
+                )
+            else:
+                measured = diagnostics.empty_batch_stats()
+            stats.update({f"{pid}/selector/{key}": value for key, value in measured.items()})
         for pid, n in counts.items():
             for key, value in n.as_dict().items():
                 stats[f"{pid}/selector/{key}"] = float(value)
@@ -118,13 +147,15 @@ class PPOAlgorithm:
 
     @torch.no_grad()
     def batch(self, pid: str, items: list[Selected]) -> dict[str, torch.Tensor]:
-        """Concatenate the chosen trajectories with their advantages and returns."""
-        critic = self.critics[pid]
-        obs, cobs, acts, logp, adv, ret, val, borrowed = [], [], [], [], [], [], [], []
-        for item in items:
-            traj = item.trajectory
+        """Concatenate the chosen trajectories with their advantages and returns, and the
+        learner's log-probs of their actions at the update's start (``LEARNER_LOGP``,
+        ``LOG_RHO``)."""
+        critic, dev = self.critics[pid], self.device
+        trajs = [item.trajectory for item in items]
+        cobs, adv, ret, val = [], [], [], []
+        for item, traj in zip(items, trajs, strict=True):
             x = self.critic_input(item.episode, item.agent)
-            v = critic(torch.as_tensor(x, device=self.device)).cpu().numpy()
+            v = critic(torch.as_tensor(x, device=dev)).cpu().numpy()
             a, r = gae(
                 traj.rewards,
                 v[:-1],
@@ -133,24 +164,26 @@ class PPOAlgorithm:
                 gamma=self.cfg.gamma,
                 lam=self.cfg.gae_lambda,
             )
-            obs.append(traj.obs)
             cobs.append(x[:-1])
-            acts.append(traj.actions)
-            logp.append(traj.logp)
             adv.append(a)
             ret.append(r)
             val.append(v[:-1])
-            borrowed.append(np.full(len(traj), item.borrowed))
-        dev = self.device
+        obs = torch.as_tensor(np.concatenate([t.obs for t in trajs]), device=dev)
+        actions = torch.as_tensor(np.concatenate([t.actions for t in trajs]), device=dev)
+        logp = torch.as_tensor(np.concatenate([t.logp for t in trajs]), device=dev)
+        learner_logp, _ = self.actors[pid].log_prob(obs, actions)
+        borrowed = np.concatenate([np.full(len(i.trajectory), i.borrowed) for i in items])
         return {
-            C.OBS: torch.as_tensor(np.concatenate(obs), device=dev),
+            C.OBS: obs,
             C.CRITIC_OBS: torch.as_tensor(np.concatenate(cobs), device=dev),
-            C.ACTIONS: torch.as_tensor(np.concatenate(acts), device=dev),
-            C.LOGP: torch.as_tensor(np.concatenate(logp), device=dev),
+            C.ACTIONS: actions,
+            C.LOGP: logp,
             C.ADVANTAGES: torch.as_tensor(np.concatenate(adv), device=dev),
             C.RETURNS: torch.as_tensor(np.concatenate(ret), device=dev),
             C.VALUES: torch.as_tensor(np.concatenate(val), device=dev),
-            C.BORROWED: torch.as_tensor(np.concatenate(borrowed), device=dev),
+            C.BORROWED: torch.as_tensor(borrowed, device=dev),
+            LEARNER_LOGP: learner_logp,
+            LOG_RHO: learner_logp.sum(-1) - logp.sum(-1),
         }
 
     @torch.no_grad()
@@ -159,7 +192,7 @@ class PPOAlgorithm:
         a probability below ``min_prob`` (their ratio would explode). Returns the count."""
         if self.cfg.ratio_mode != "ratio" or not bool(batch[C.BORROWED].any()):
             return 0
-        logp, _ = self.actors[pid].log_prob(batch[C.OBS], batch[C.ACTIONS])
+        logp = batch[LEARNER_LOGP]
         unlikely = batch[C.BORROWED] & (logp.sum(-1) < np.log(self.selector_cfg.min_prob))
         keep = ~unlikely
         for key in batch:
@@ -167,10 +200,15 @@ class PPOAlgorithm:
         return int(unlikely.sum())
 
     def train_batch(
-        self, pid: str, batch: dict[str, torch.Tensor], ent_coef: float | None = None
+        self,
+        pid: str,
+        batch: dict[str, torch.Tensor],
+        ent_coef: float | None = None,
+        split: bool = False,
     ) -> dict[str, float]:
         """The PPO epochs over one policy's batch (entropy weight ``ent_coef``, default the
-        config's); the mean losses and statistics."""
+        config's); the mean losses and statistics, with ``split`` also the ratio statistics
+        of own and borrowed steps apart (``diagnostics.ratio_stats``)."""
         cfg = self.cfg
         ent_coef = cfg.ent_coef if ent_coef is None else ent_coef
         actor, critic, optim = self.actors[pid], self.critics[pid], self.optims[pid]
@@ -178,10 +216,14 @@ class PPOAlgorithm:
         mb = min(cfg.minibatch_size, n)
         sums: dict[str, float] = {}
         steps = 0
+        kept: list[torch.Tensor] | None = [] if split else None
+        indices = []
         for _ in range(cfg.epochs):
             order = torch.as_tensor(self.rng.permutation(n), device=self.device)
             for start in range(0, n - mb + 1, mb):
-                loss, terms = self.minibatch_loss(pid, batch, order[start : start + mb], ent_coef)
+                idx = order[start : start + mb]
+                indices.append(idx)
+                loss, terms = self.minibatch_loss(pid, batch, idx, ent_coef, kept)
                 optim.zero_grad(set_to_none=True)
                 loss.backward()
                 if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
@@ -199,18 +241,34 @@ class PPOAlgorithm:
             batch[C.VALUES].cpu().numpy(), batch[C.RETURNS].cpu().numpy()
         )
         out["samples"] = float(n)
+        if kept is not None:
+            idx = torch.cat(indices) if indices else batch[C.OBS].new_zeros(0, dtype=torch.long)
+            logp = torch.cat(kept) if kept else batch[C.LOGP][idx]
+            out.update(
+                diagnostics.ratio_stats(
+                    logp, batch[C.LOGP][idx], batch[C.BORROWED][idx], cfg.eps(), cfg.ratio_mode
+                )
+            )
         return out
 
     def minibatch_loss(
-        self, pid: str, batch: dict[str, torch.Tensor], idx: torch.Tensor, ent_coef: float
+        self,
+        pid: str,
+        batch: dict[str, torch.Tensor],
+        idx: torch.Tensor,
+        ent_coef: float,
+        kept: list[torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """The PPO loss of one minibatch ``idx`` of ``batch`` (clipped surrogate +
-        ``vf_coef`` x value loss - ``ent_coef`` x entropy) and its terms, by CleanRL's names."""
+        ``vf_coef`` x value loss - ``ent_coef`` x entropy) and its terms, by CleanRL's names;
+        the log-probs it computed appended to ``kept`` if given."""
         cfg = self.cfg
         adv = batch[C.ADVANTAGES][idx]
         if cfg.norm_adv and len(idx) > 1:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         logp, entropy = self.actors[pid].log_prob(batch[C.OBS][idx], batch[C.ACTIONS][idx])
+        if kept is not None:
+            kept.append(logp.detach())
         pg_loss, pg_stats = surrogate_loss(logp, batch[C.LOGP][idx], adv, cfg.eps(), cfg.ratio_mode)
         v_loss = value_loss(self.critics[pid](batch[C.CRITIC_OBS][idx]), batch[C.RETURNS][idx])
         ent = entropy.mean()

@@ -32,6 +32,7 @@ import math
 import numpy as np
 import torch
 
+from learner.algo import diagnostics
 from learner.algo.networks import Actor, Critic
 from learner.algo.ppo_loss import (
     explained_variance,
@@ -58,10 +59,11 @@ def train_stacked(
     cfg: PPOConfig,
     rng: np.random.Generator,
     ent_coef: float,
+    split: bool = False,
 ) -> dict[str, dict[str, float]]:
-    """What ``train_batch(pid, batch, ent_coef)`` gives for each policy of ``batches`` in
-    turn (statistics, parameters, Adam state, ``rng`` after), the policies of one
-    architecture trained together."""
+    """What ``train_batch(pid, batch, ent_coef, split)`` gives for each policy of
+    ``batches`` in turn (statistics, parameters, Adam state, ``rng`` after), the policies of
+    one architecture trained together."""
     orders = {
         pid: [rng.permutation(int(batch[C.OBS].shape[0])) for _ in range(cfg.epochs)]
         for pid, batch in batches.items()
@@ -77,7 +79,9 @@ def train_stacked(
         group = StackedGroup(
             [actors[p] for p in pids], [critics[p] for p in pids], [optims[p] for p in pids]
         )
-        stats = group.train([batches[p] for p in pids], [orders[p] for p in pids], cfg, ent_coef)
+        stats = group.train(
+            [batches[p] for p in pids], [orders[p] for p in pids], cfg, ent_coef, split
+        )
         group.write_back()
         out.update(zip(pids, stats, strict=True))
     return {pid: out[pid] for pid in batches}
@@ -227,13 +231,17 @@ class StackedGroup:
         orders: list[list[np.ndarray]],
         cfg: PPOConfig,
         ent_coef: float,
+        split: bool = False,
     ) -> list[dict[str, float]]:
         """``cfg.epochs`` passes over each policy's batch, in the minibatches of its
-        permutations ``orders``; each policy's statistics as ``train_batch`` gives them."""
+        permutations ``orders``; each policy's statistics as ``train_batch`` gives them
+        (with ``split``, the ratio statistics of own and borrowed steps apart, computed
+        after the epochs from the log-probs the steps kept)."""
         mb = min(cfg.minibatch_size, int(batches[0][C.OBS].shape[0]))
         steps = [len(order) * (len(order[0]) // mb) for order in orders]
         assert steps == sorted(steps, reverse=True), "the policies with most steps first"
-        data = _inputs(_schedule(batches, orders, mb, max(steps)), cfg)
+        columns = (*TRAINED, C.BORROWED) if split else TRAINED
+        data = _inputs(_schedule(batches, orders, mb, max(steps), columns), cfg)
         per_step = {col: t.unbind(1) for col, t in data.items()}
         kept = []
         for k in range(max(steps)):
@@ -245,12 +253,24 @@ class StackedGroup:
             self._adam(a)
         means = _terms(data, kept, steps, cfg).tolist()
         stats = []
-        for batch, mean in zip(batches, means, strict=True):
+        for p, (batch, mean) in enumerate(zip(batches, means, strict=True)):
             out = dict(zip(TERMS, mean, strict=True))
             out["explained_variance"] = explained_variance(
                 batch[C.VALUES].cpu().numpy(), batch[C.RETURNS].cpu().numpy()
             )
             out["samples"] = float(batch[C.OBS].shape[0])
+            if split:
+                n = steps[p]
+                logp = torch.stack([step[0][p] for step in kept[:n]]) if n else data[C.LOGP][p, :0]
+                out.update(
+                    diagnostics.ratio_stats(
+                        logp,
+                        data[C.LOGP][p, :n],
+                        data[C.BORROWED][p, :n],
+                        cfg.eps(),
+                        cfg.ratio_mode,
+                    )
+                )
             stats.append(out)
         return stats
 
@@ -325,19 +345,21 @@ def _adam_row(optim, params, row: torch.Tensor) -> dict[str, torch.Tensor]:
     }
 
 
-def _schedule(batches, orders, mb: int, steps: int) -> dict[str, torch.Tensor]:
-    """Each trained column as [P, steps, mb, ...]: ``[p, k]`` is policy p's k-th minibatch
+def _schedule(
+    batches, orders, mb: int, steps: int, columns: tuple[str, ...] = TRAINED
+) -> dict[str, torch.Tensor]:
+    """Each of ``columns`` as [P, steps, mb, ...]: ``[p, k]`` is policy p's k-th minibatch
     (epoch by epoch, ``range(0, n - mb + 1, mb)`` of each permutation, as ``train_batch``),
     gathered straight into place; past a policy's last step, zeros that are never read."""
     data = {}
-    for col in TRAINED:
+    for col in columns:
         first = batches[0][col]
         data[col] = first.new_zeros((len(batches), steps, mb, *first.shape[1:]))
     for p, (batch, order) in enumerate(zip(batches, orders, strict=True)):
         per_epoch = len(order[0]) // mb
         idx = np.concatenate([perm[: per_epoch * mb] for perm in order])
         idx = torch.as_tensor(idx, device=batch[C.OBS].device)
-        for col in TRAINED:
+        for col in columns:
             out = data[col][p, : len(idx) // mb].view(-1, *data[col].shape[3:])
             torch.index_select(batch[col], 0, idx, out=out)
     return data

@@ -22,6 +22,11 @@ import torch
 LOG_RATIO_LIMIT = 20.0  # exp(20) ~ 5e8: a bigger ratio only means "clipped"
 LOGP_MAX = 10.0  # a density above e^10 is treated as e^10
 
+# Columns the learner adds to a policy's batch (``PPOAlgorithm.batch``), beside
+# ``learner.contract.columns``' derived ones:
+LEARNER_LOGP = "learner_logp"  # [B, K]: the learner's log-probs of the actions, at the start
+LOG_RHO = "log_rho"  # [B]: LEARNER_LOGP - the behaviour's LOGP, summed over K: log pi / mu
+
 
 def surrogate_loss(
     logp: torch.Tensor,

@@ -65,9 +65,28 @@ class SelectionCounts:
     capped_trajs: int = 0  # effective trajectories of others that did not fit under the cap
     dropped_steps: int = 0  # borrowed steps dropped by the low-probability filter (learner)
     threshold: float = field(default=math.inf)  # the auxiliary return threshold of the kind
+    # how many weights versions older than the learner's the borrowed steps' donors are
+    # (``donor_age``), over the borrowed steps; nan without borrowed steps or a version
+    donor_age_mean: float = math.nan
+    donor_age_max: float = math.nan
 
     def as_dict(self) -> dict[str, float]:
         return dict(self.__dict__)
+
+
+def weights_version(traj: AgentTrajectory) -> int:
+    """The weights version that acted ``traj``: a league snapshot's ``"<pid>@v<n>"`` is n
+    (the weights after update n; its trajectories carry the runner's newest version),
+    any other player the version it was acted with."""
+    _, sep, tag = traj.policy_id.rpartition("@")
+    if sep and tag.startswith("v") and tag[1:].isdigit():
+        return int(tag[1:])
+    return traj.version
+
+
+def donor_age(traj: AgentTrajectory, version: int) -> int:
+    """How many weights versions older than a learner at ``version`` ``traj``'s actor is."""
+    return version - weights_version(traj)
 
 
 def aux_threshold(returns: list[float], top_fraction: float) -> float:
@@ -114,11 +133,13 @@ def select(
     kinds: dict[str, str],
     cfg: SelectorConfig,
     donors: dict[str, str] | None = None,
+    version: int | None = None,
 ) -> tuple[dict[str, list[Selected]], dict[str, SelectionCounts]]:
     """Choose, for every policy in ``kinds`` (policy id -> kind), the trajectories
     it trains on this round, and count the choice. ``donors`` (player id -> kind) are
     frozen players of the round, the league's snapshots: nobody trains them, but their
-    effective trajectories are borrowed like those of any other policy of their kind."""
+    effective trajectories are borrowed like those of any other policy of their kind.
+    ``version``: the learners' weights version (the donors' age is counted against it)."""
     donors = donors or {}
     labelled, thresholds = label_round(episodes, {**kinds, **donors}, cfg.aux_top_fraction)
     chosen: dict[str, list[Selected]] = {pid: [] for pid in kinds}
@@ -162,6 +183,14 @@ def select(
             n.borrowed_steps += len(traj)
             n.borrowed_complete += label == COMPLETE
             n.borrowed_auxiliary += label == AUXILIARY
+    if version is not None:
+        for pid, items in chosen.items():
+            borrowed = [s.trajectory for s in items if s.borrowed]
+            ages = [(donor_age(t, version), len(t)) for t in borrowed]
+            steps = sum(t for _, t in ages)
+            if steps:
+                counts[pid].donor_age_mean = sum(a * t for a, t in ages) / steps
+                counts[pid].donor_age_max = float(max(a for a, _ in ages))
     return chosen, counts
 
 

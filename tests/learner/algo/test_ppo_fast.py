@@ -9,6 +9,7 @@ import pytest
 import torch
 
 import envs
+from learner.algo.diagnostics import RATIO_KEYS
 from learner.algo.factory import make_algorithm
 from learner.algo.ppo import PPOAlgorithm
 from learner.algo.ppo_fast import TERMS, StackedGroup, train_stacked
@@ -128,6 +129,34 @@ def test_two_updates_give_the_same_statistics_parameters_and_adam_state(head, mo
         _assert_same_state(plain, fast)
 
 
+def _borrowing(batches: dict[str, dict[str, torch.Tensor]]) -> None:
+    """Every third step borrowed, its behaviour log-probs far from the learner's."""
+    for batch in batches.values():
+        borrowed = torch.arange(batch[C.OBS].shape[0]) % 3 == 0
+        batch[C.BORROWED] = borrowed
+        batch[C.LOGP] = batch[C.LOGP] - 0.5 * borrowed.unsqueeze(-1)
+
+
+@pytest.mark.parametrize("head", ["gaussian", "categorical"])
+@pytest.mark.parametrize("mode", ["ratio", "difference"])
+def test_own_and_borrowed_ratio_statistics_are_the_same_both_ways(head, mode):
+    plain, fast = _algo(head, mode, "separate"), _algo(head, mode, "separate")
+    batches = _batches(plain)
+    _borrowing(batches)
+    want = {pid: plain.train_batch(pid, b, 0.02, split=True) for pid, b in batches.items()}
+    got = train_stacked(
+        batches, fast.actors, fast.critics, fast.optims, fast.cfg, fast.rng, 0.02, split=True
+    )
+    for pid in want:
+        assert RATIO_KEYS <= set(want[pid])
+        assert list(got[pid]) == list(want[pid])
+        assert got[pid] == pytest.approx(want[pid], abs=ATOL)
+        # the borrowed steps start further from their behaviour: clipped more often
+        assert want[pid]["borrowed_clipfrac"] > want[pid]["own_clipfrac"] > 0
+        assert want[pid]["borrowed_abs_log_ratio"] > want[pid]["own_abs_log_ratio"]
+    _assert_same_state(plain, fast)
+
+
 def test_policies_of_other_architectures_train_in_their_own_group():
     plain = _algo("gaussian", "ratio", "separate", ("c", "a", "b"))
     fast = _algo("gaussian", "ratio", "separate", ("c", "a", "b"))
@@ -140,14 +169,17 @@ def test_policies_of_other_architectures_train_in_their_own_group():
     _assert_same_state(plain, fast)
 
 
-def test_update_with_the_fast_path_is_the_plain_update():
-    """``PPOAlgorithm.update`` on recorded episodes of a discrete toy scene, both ways."""
+@pytest.mark.parametrize("mapping", ["kind", "agent"])
+def test_update_with_the_fast_path_is_the_plain_update(mapping):
+    """``PPOAlgorithm.update`` on recorded episodes of a discrete toy scene, both ways: one
+    policy for both walkers, or one each (they borrow each other's effective walks)."""
     algos = []
     for fast_update in (False, True):
         cfg = TrainConfig.from_dict(
             {
                 "env": "tests.support.toy_env:WalkEnv",
                 "eval_episodes": 0,
+                "policy_mapping": mapping,
                 "ppo": {
                     "hidden": 16,
                     "minibatch_size": 32,
@@ -165,3 +197,7 @@ def test_update_with_the_fast_path_is_the_plain_update():
     assert list(fast) == list(plain)
     assert fast == pytest.approx(plain, abs=ATOL, nan_ok=True)
     _assert_same_state(*algos)
+    if mapping == "agent":
+        pid = next(iter(algos[0].actors))
+        assert plain[f"{pid}/selector/borrowed_steps"] > 0
+        assert np.isfinite(plain[f"{pid}/selector/borrowed_ratio_q90"])

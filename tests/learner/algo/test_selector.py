@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from learner.algo.selector import aux_threshold, label_round, select
+from learner.algo.selector import aux_threshold, label_round, select, weights_version
 from learner.contract.config import SelectorConfig
 from tests.support.fixtures import episode, spread, traj
 
@@ -116,3 +116,35 @@ def test_counts_add_up():
 @pytest.mark.parametrize("fraction, expected", [(0.1, 10), (0.2, 8), (0.5, 3), (1.0, -1)])
 def test_threshold_fraction(fraction, expected):
     assert aux_threshold([10, -1, 2, 8, 0, 3], fraction) == expected
+
+
+def _aged_round():
+    """Blue borrows red's won walk (acted by weights version 4) and the league snapshot
+    red_striker@v1's won walk (its trajectory carries the runner's newest version, 6)."""
+    return [
+        episode(
+            traj("blue_striker", "blue_striker", spread(0, 5), version=6),
+            traj("red_striker", "red_striker", spread(5, 3), True, version=4),
+        ),
+        episode(
+            traj("blue_striker", "blue_striker", spread(1, 5), version=6),
+            traj("red_striker", "red_striker@v1", spread(4, 6), True, version=6),
+            scene_id=1,
+        ),
+    ]
+
+
+def test_donor_age_counts_versions_behind_the_learner():
+    kinds = {"blue_striker": "striker", "red_striker": "striker"}
+    donors = {"red_striker@v1": "striker"}
+    assert weights_version(_aged_round()[1].trajectories["red_striker"]) == 1
+    chosen, counts = select(_aged_round(), kinds, SelectorConfig(), donors, version=6)
+    blue = counts["blue_striker"]
+    assert (blue.borrowed_trajs, blue.borrowed_steps) == (2, 9)
+    # ages 6 - 4 = 2 over 3 steps, 6 - 1 = 5 over 6 steps
+    assert blue.donor_age_mean == pytest.approx((2 * 3 + 5 * 6) / 9)
+    assert blue.donor_age_max == 5
+    red = counts["red_striker"]  # borrows nothing: blue never won nor reached the threshold
+    assert red.borrowed_trajs == 0 and math.isnan(red.donor_age_mean)
+    _, unversioned = select(_aged_round(), kinds, SelectorConfig(), donors)
+    assert math.isnan(unversioned["blue_striker"].donor_age_max)
