@@ -22,6 +22,9 @@ With the self-play league, the frozen snapshots of a kind are donors too: an epi
 snapshot attacker won is an effective trajectory of kind attacker that the learning
 attacker may borrow. So with one policy per kind MPO's sharing still has someone to
 borrow from (the paper's M scenes' best trajectories, across time as well as scenes).
+``max_donor_age`` narrows the donors: only those at most that many weights versions
+behind the learner (``donor_age``; the trajectories it leaves out are counted,
+``too_old_trajs``).
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ class SelectionCounts:
     borrowed_complete: int = 0
     borrowed_auxiliary: int = 0
     capped_trajs: int = 0  # effective trajectories of others that did not fit under the cap
+    too_old_trajs: int = 0  # effective trajectories of donors older than max_donor_age
     dropped_steps: int = 0  # borrowed steps dropped by the low-probability filter (learner)
     threshold: float = field(default=math.inf)  # the auxiliary return threshold of the kind
     # how many weights versions older than the learner's the borrowed steps' donors are
@@ -139,7 +143,10 @@ def select(
     it trains on this round, and count the choice. ``donors`` (player id -> kind) are
     frozen players of the round, the league's snapshots: nobody trains them, but their
     effective trajectories are borrowed like those of any other policy of their kind.
-    ``version``: the learners' weights version (the donors' age is counted against it)."""
+    ``version``: the learners' weights version; the donors' age
+    is counted against it, and ``cfg.max_donor_age`` needs it."""
+    if cfg.enabled and cfg.max_donor_age and version is None:
+        raise ValueError("selector.max_donor_age: select() needs the learners' version")
     donors = donors or {}
     labelled, thresholds = label_round(episodes, {**kinds, **donors}, cfg.aux_top_fraction)
     chosen: dict[str, list[Selected]] = {pid: [] for pid in kinds}
@@ -174,6 +181,9 @@ def select(
                 traj.policy_id == pid
                 or kinds.get(traj.policy_id, donors.get(traj.policy_id)) != kind
             ):
+                continue
+            if cfg.max_donor_age and donor_age(traj, version) > cfg.max_donor_age:
+                n.too_old_trajs += 1
                 continue
             if n.borrowed_steps + len(traj) > cap:
                 n.capped_trajs += 1

@@ -98,12 +98,18 @@ class SelectorConfig:
     share_ratio: float = 1.0  # borrowed transitions at most this times the policy's own
     own: str = "all"  # "all" own trajectories, or "effective" only (stricter reading)
     min_prob: float = 1e-7  # ratio mode: drop borrowed steps the learner finds this unlikely
+    # borrow only from donors whose weights are at most this many versions older than the
+    # learner's (a snapshot "<pid>@v<n>" is version n); 0: no limit. Bounds how far off-policy
+    # borrowed data is, as max_policy_lag bounds a policy's own episodes; not in the paper,
+    # whose donors play at the same time (Sec. 4.3: "other policies at time t")
+    max_donor_age: int = 0
 
     def check(self) -> None:
         _one_of("selector.own", self.own, OWN_MODES)
         _in_unit("selector.aux_top_fraction", self.aux_top_fraction)
         _non_negative("selector.share_ratio", self.share_ratio)
         _in_unit("selector.min_prob", self.min_prob)
+        _non_negative("selector.max_donor_age", self.max_donor_age)
 
 
 @dataclass

@@ -148,3 +148,24 @@ def test_donor_age_counts_versions_behind_the_learner():
     assert red.borrowed_trajs == 0 and math.isnan(red.donor_age_mean)
     _, unversioned = select(_aged_round(), kinds, SelectorConfig(), donors)
     assert math.isnan(unversioned["blue_striker"].donor_age_max)
+
+
+@pytest.mark.parametrize(
+    "max_age, borrowed, too_old, age_max",
+    [(0, 2, 0, 5), (5, 2, 0, 5), (4, 1, 1, 2), (1, 0, 2, None)],
+)
+def test_max_donor_age_leaves_older_donors_out(max_age, borrowed, too_old, age_max):
+    kinds = {"blue_striker": "striker", "red_striker": "striker"}
+    donors = {"red_striker@v1": "striker"}
+    cfg = SelectorConfig(max_donor_age=max_age)
+    chosen, counts = select(_aged_round(), kinds, cfg, donors, version=6)
+    blue = counts["blue_striker"]
+    # red's walk is 2 versions behind, the snapshot's 5
+    assert (blue.borrowed_trajs, blue.too_old_trajs) == (borrowed, too_old)
+    if age_max is None:
+        assert math.isnan(blue.donor_age_max)
+    else:
+        assert blue.donor_age_max == age_max
+    assert blue.capped_trajs == 0
+    with pytest.raises(ValueError, match="max_donor_age"):
+        select(_aged_round(), kinds, SelectorConfig(max_donor_age=1), donors)

@@ -1,0 +1,28 @@
+"""The selector's options in ``TrainConfig``: the defaults are the selector as documented
+(SPEC, "Effective trajectory selector"), and a bad value is refused with the field's name."""
+
+import pytest
+
+from learner.contract.config import ConfigError, SelectorConfig, TrainConfig
+
+
+def test_the_default_borrows_from_donors_of_any_age():
+    cfg = SelectorConfig()
+    assert cfg.max_donor_age == 0
+
+
+@pytest.mark.parametrize(
+    "selector, field",
+    [
+        ({"max_donor_age": -1}, "selector.max_donor_age"),
+        ({"max_donor_age": 1.5}, "selector.max_donor_age"),
+    ],
+)
+def test_bad_values_are_refused(selector, field):
+    with pytest.raises(ConfigError, match=field):
+        TrainConfig.from_dict({"selector": selector})
+
+
+def test_good_values_are_taken():
+    cfg = TrainConfig.from_dict({"selector": {"max_donor_age": 20}})
+    assert cfg.selector.max_donor_age == 20
