@@ -22,9 +22,10 @@ With the self-play league, the frozen snapshots of a kind are donors too: an epi
 snapshot attacker won is an effective trajectory of kind attacker that the learning
 attacker may borrow. So with one policy per kind MPO's sharing still has someone to
 borrow from (the paper's M scenes' best trajectories, across time as well as scenes).
-``max_donor_age`` narrows the donors: only those at most that many weights versions
-behind the learner (``donor_age``; the trajectories it leaves out are counted,
-``too_old_trajs``).
+Two options narrow the donors: ``donors="concurrent"`` borrows from the policies playing
+now only, never from a snapshot (the paper's "policies at time t"); ``max_donor_age``
+borrows only from donors at most that many weights versions behind the learner
+(``donor_age``; the trajectories it leaves out are counted, ``too_old_trajs``).
 """
 
 from __future__ import annotations
@@ -142,9 +143,10 @@ def select(
     """Choose, for every policy in ``kinds`` (policy id -> kind), the trajectories
     it trains on this round, and count the choice. ``donors`` (player id -> kind) are
     frozen players of the round, the league's snapshots: nobody trains them, but their
-    effective trajectories are borrowed like those of any other policy of their kind.
-    ``version``: the learners' weights version; the donors' age
-    is counted against it, and ``cfg.max_donor_age`` needs it."""
+    effective trajectories are borrowed like those of any other policy of their kind
+    (with ``cfg.donors == "concurrent"`` they are not; their returns still count towards
+    the auxiliary threshold). ``version``: the learners' weights version; the donors'
+    age is counted against it, and ``cfg.max_donor_age`` needs it."""
     if cfg.enabled and cfg.max_donor_age and version is None:
         raise ValueError("selector.max_donor_age: select() needs the learners' version")
     donors = donors or {}
@@ -181,6 +183,8 @@ def select(
                 traj.policy_id == pid
                 or kinds.get(traj.policy_id, donors.get(traj.policy_id)) != kind
             ):
+                continue
+            if cfg.donors == "concurrent" and traj.policy_id not in kinds:  # a snapshot
                 continue
             if cfg.max_donor_age and donor_age(traj, version) > cfg.max_donor_age:
                 n.too_old_trajs += 1

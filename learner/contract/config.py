@@ -17,6 +17,7 @@ from typing import Any
 ALGOS = ("mpo", "ippo", "maddpg")
 RATIO_MODES = ("ratio", "difference")
 OWN_MODES = ("all", "effective")
+DONOR_MODES = ("all", "concurrent")
 CRITICS = ("central", "local")
 LR_SCHEDULES = ("constant", "linear")
 PFSP_MODES = ("hard", "variance", "uniform")
@@ -98,6 +99,11 @@ class SelectorConfig:
     share_ratio: float = 1.0  # borrowed transitions at most this times the policy's own
     own: str = "all"  # "all" own trajectories, or "effective" only (stricter reading)
     min_prob: float = 1e-7  # ratio mode: drop borrowed steps the learner finds this unlikely
+    # whom a policy borrows from: "all" policies of its kind in the round, the league's frozen
+    # snapshots included (our reading, SPEC); "concurrent" only the policies playing now (the
+    # population's other members, the other team's), never a snapshot: Sec. 4.3's
+    # "trajectories ... from agents controlled by other policies at time t"
+    donors: str = "all"
     # borrow only from donors whose weights are at most this many versions older than the
     # learner's (a snapshot "<pid>@v<n>" is version n); 0: no limit. Bounds how far off-policy
     # borrowed data is, as max_policy_lag bounds a policy's own episodes; not in the paper,
@@ -109,6 +115,7 @@ class SelectorConfig:
         _in_unit("selector.aux_top_fraction", self.aux_top_fraction)
         _non_negative("selector.share_ratio", self.share_ratio)
         _in_unit("selector.min_prob", self.min_prob)
+        _one_of("selector.donors", self.donors, DONOR_MODES)
         _non_negative("selector.max_donor_age", self.max_donor_age)
 
 

@@ -169,3 +169,20 @@ def test_max_donor_age_leaves_older_donors_out(max_age, borrowed, too_old, age_m
     assert blue.capped_trajs == 0
     with pytest.raises(ValueError, match="max_donor_age"):
         select(_aged_round(), kinds, SelectorConfig(max_donor_age=1), donors)
+
+
+def test_concurrent_donors_leave_the_league_snapshots_out():
+    kinds = {"blue_striker": "striker", "red_striker": "striker"}
+    donors = {"red_striker@v1": "striker"}
+    cfg = SelectorConfig(donors="concurrent")
+    chosen, counts = select(_aged_round(), kinds, cfg, donors, version=6)
+    blue = counts["blue_striker"]
+    assert (blue.borrowed_trajs, blue.borrowed_steps) == (1, 3)  # red's won walk only
+    assert [s.trajectory.policy_id for s in chosen["blue_striker"] if s.borrowed] == ["red_striker"]
+    assert blue.threshold == 4.0  # the snapshot's return still counts towards it
+    # with one policy per kind, only snapshots are donors: nothing is borrowed
+    alone = {"blue_striker": "striker"}
+    _, counts = select(_aged_round(), alone, cfg, {"red_striker@v1": "striker"}, version=6)
+    assert counts["blue_striker"].borrowed_trajs == 0
+    _, counts = select(_aged_round(), alone, SelectorConfig(), {"red_striker@v1": "striker"}, 6)
+    assert counts["blue_striker"].borrowed_trajs == 1

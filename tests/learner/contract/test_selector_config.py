@@ -6,14 +6,15 @@ import pytest
 from learner.contract.config import ConfigError, SelectorConfig, TrainConfig
 
 
-def test_the_default_borrows_from_donors_of_any_age():
+def test_the_defaults_borrow_from_every_donor_of_any_age():
     cfg = SelectorConfig()
-    assert cfg.max_donor_age == 0
+    assert (cfg.donors, cfg.max_donor_age) == ("all", 0)
 
 
 @pytest.mark.parametrize(
     "selector, field",
     [
+        ({"donors": "snapshots"}, "selector.donors"),
         ({"max_donor_age": -1}, "selector.max_donor_age"),
         ({"max_donor_age": 1.5}, "selector.max_donor_age"),
     ],
@@ -24,5 +25,5 @@ def test_bad_values_are_refused(selector, field):
 
 
 def test_good_values_are_taken():
-    cfg = TrainConfig.from_dict({"selector": {"max_donor_age": 20}})
-    assert cfg.selector.max_donor_age == 20
+    cfg = TrainConfig.from_dict({"selector": {"donors": "concurrent", "max_donor_age": 20}})
+    assert (cfg.selector.donors, cfg.selector.max_donor_age) == ("concurrent", 20)
