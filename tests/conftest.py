@@ -24,3 +24,15 @@ def ray_session():
     )
     yield ray
     ray.shutdown()
+
+
+def pytest_terminal_summary(terminalreporter):
+    """How many documented commands tests/test_documented_commands.py ran, and why not the rest."""
+    import sys
+
+    for module in list(sys.modules.values()):
+        summary = getattr(module, "documented_commands_summary", None)
+        if callable(summary) and getattr(module, "TALLY", None) is not None and module.TALLY.ran:
+            for line in summary():
+                terminalreporter.write_line(line)
+            return
