@@ -4,6 +4,7 @@ of a copy of it whose pages a test may break."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -43,12 +44,22 @@ def repo_copy(dest: Path, blank: bool = True) -> Path:
     shutil.copy2(ROOT / "mkdocs.yml", dest / "mkdocs.yml")
     if blank:
         for page in (dest / "docs").rglob("*.md"):
-            lines = page.read_text().splitlines()
-            title = next((t for t in lines if t.startswith("# ")), f"# {page.stem}")
-            page.write_text(title + "\n")
+            page.write_text("\n\n".join(headings(page.read_text())) + "\n")
     if not (dest / "CHANGELOG.md").exists():
         (dest / "CHANGELOG.md").write_text("# Changelog\n\n## [Unreleased]\n")
     return dest
+
+
+def headings(text: str) -> list[str]:
+    """A page's headings outside its code blocks: what links from the pages that are not
+    blanked (those generated from README files) may point at; the title first."""
+    found, fenced = [], False
+    for line in text.splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        elif not fenced and re.match(r"^#{1,6} ", line):
+            found.append(line)
+    return found or ["# page"]
 
 
 def pages(site_dir: Path) -> list[Path]:
