@@ -3,7 +3,8 @@ trajectories the selector chose (paper Sec. 4.2-4.3).
 
 ``mpo`` = centralised critic + selector; ``ippo`` = local critic, no selector.
 The update, per policy: values of every chosen trajectory with the policy's own
-critic, GAE, the low-probability filter on borrowed steps, then ``epochs``
+critic, GAE (or, for borrowed trajectories with ``selector.borrowed_weight`` "vtrace",
+V-trace), the low-probability filter on borrowed steps, then ``epochs``
 passes of shuffled minibatches of the clipped surrogate, value loss and entropy
 bonus, with one gradient-norm clip. With ``ppo.fast_update`` the epochs of the policies of
 one architecture run together, their networks stacked (``ppo_fast``), at the same math.
@@ -23,11 +24,13 @@ from learner.algo.ppo_fast import train_stacked
 from learner.algo.ppo_loss import (
     LEARNER_LOGP,
     LOG_RHO,
+    WEIGHT,
     explained_variance,
     surrogate_loss,
     value_loss,
 )
 from learner.algo.selector import Selected, select, snapshot_donors
+from learner.algo.vtrace import vtrace
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig, SelectorConfig
 from learner.contract.episode import Episode, critic_obs, local_obs
@@ -83,6 +86,11 @@ class PPOAlgorithm:
             for group in self.optims[pid].param_groups:
                 group["lr"] = lr
         if self.trainer is not None:  # over several processes (data parallel)
+            if any(WEIGHT in b for b in batches.values()):
+                raise RuntimeError(
+                    "the data-parallel update trains the plain surrogate: "
+                    "selector.borrowed_weight 'vtrace' needs runtime.learner_ranks 1"
+                )
             trained = self.trainer(batches, lr, ent_coef)
         elif self.cfg.fast_update:  # the same minibatches and math, the policies stacked
             trained = train_stacked(
@@ -149,42 +157,69 @@ class PPOAlgorithm:
     def batch(self, pid: str, items: list[Selected]) -> dict[str, torch.Tensor]:
         """Concatenate the chosen trajectories with their advantages and returns, and the
         learner's log-probs of their actions at the update's start (``LEARNER_LOGP``,
-        ``LOG_RHO``)."""
-        critic, dev = self.critics[pid], self.device
+        ``LOG_RHO``). With ``selector.borrowed_weight`` "vtrace", a borrowed trajectory's
+        advantages and returns are V-trace's (``vtrace``), its surrogate's old log-probs
+        the learner's own and its weight (``WEIGHT``) V-trace's rho; own steps weigh 1."""
+        cfg, sel, critic, dev = self.cfg, self.selector_cfg, self.critics[pid], self.device
         trajs = [item.trajectory for item in items]
-        cobs, adv, ret, val = [], [], [], []
-        for item, traj in zip(items, trajs, strict=True):
+        obs = torch.as_tensor(np.concatenate([t.obs for t in trajs]), device=dev)
+        actions = torch.as_tensor(np.concatenate([t.actions for t in trajs]), device=dev)
+        behaviour = torch.as_tensor(np.concatenate([t.logp for t in trajs]), device=dev)
+        learner_logp, _ = self.actors[pid].log_prob(obs, actions)
+        log_rho = learner_logp.sum(-1) - behaviour.sum(-1)
+        vtraced = sel.borrowed_weight == "vtrace"
+        log_rhos = np.split(log_rho.cpu().numpy(), np.cumsum([len(t) for t in trajs])[:-1])
+        cobs, adv, ret, val, weight = [], [], [], [], []
+        for item, traj, lr in zip(items, trajs, log_rhos, strict=True):
             x = self.critic_input(item.episode, item.agent)
             v = critic(torch.as_tensor(x, device=dev)).cpu().numpy()
-            a, r = gae(
-                traj.rewards,
-                v[:-1],
-                float(v[-1]),
-                terminated=not traj.bootstrap,
-                gamma=self.cfg.gamma,
-                lam=self.cfg.gae_lambda,
-            )
+            terminated = not traj.bootstrap
+            if vtraced and item.borrowed:
+                a, r, w = vtrace(
+                    traj.rewards,
+                    v[:-1],
+                    float(v[-1]),
+                    terminated,
+                    lr,
+                    cfg.gamma,
+                    cfg.gae_lambda,
+                    sel.rho_bar,
+                    sel.c_bar,
+                )
+            else:
+                a, r = gae(
+                    traj.rewards,
+                    v[:-1],
+                    float(v[-1]),
+                    terminated=terminated,
+                    gamma=cfg.gamma,
+                    lam=cfg.gae_lambda,
+                )
+                w = np.ones(len(traj), np.float32)
             cobs.append(x[:-1])
             adv.append(a)
             ret.append(r)
             val.append(v[:-1])
-        obs = torch.as_tensor(np.concatenate([t.obs for t in trajs]), device=dev)
-        actions = torch.as_tensor(np.concatenate([t.actions for t in trajs]), device=dev)
-        logp = torch.as_tensor(np.concatenate([t.logp for t in trajs]), device=dev)
-        learner_logp, _ = self.actors[pid].log_prob(obs, actions)
-        borrowed = np.concatenate([np.full(len(i.trajectory), i.borrowed) for i in items])
-        return {
+            weight.append(w)
+        borrowed = torch.as_tensor(
+            np.concatenate([np.full(len(i.trajectory), i.borrowed) for i in items]), device=dev
+        )
+        batch = {
             C.OBS: obs,
             C.CRITIC_OBS: torch.as_tensor(np.concatenate(cobs), device=dev),
             C.ACTIONS: actions,
-            C.LOGP: logp,
+            C.LOGP: behaviour,
             C.ADVANTAGES: torch.as_tensor(np.concatenate(adv), device=dev),
             C.RETURNS: torch.as_tensor(np.concatenate(ret), device=dev),
             C.VALUES: torch.as_tensor(np.concatenate(val), device=dev),
-            C.BORROWED: torch.as_tensor(borrowed, device=dev),
+            C.BORROWED: borrowed,
             LEARNER_LOGP: learner_logp,
-            LOG_RHO: learner_logp.sum(-1) - logp.sum(-1),
+            LOG_RHO: log_rho,
         }
+        if vtraced:  # the surrogate of a borrowed step: on-policy style, weighted by rho
+            batch[C.LOGP] = torch.where(borrowed.unsqueeze(-1), learner_logp, behaviour)
+            batch[WEIGHT] = torch.as_tensor(np.concatenate(weight), device=dev)
+        return batch
 
     @torch.no_grad()
     def drop_unlikely(self, pid: str, batch: dict[str, torch.Tensor]) -> int:
@@ -266,6 +301,8 @@ class PPOAlgorithm:
         adv = batch[C.ADVANTAGES][idx]
         if cfg.norm_adv and len(idx) > 1:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        if WEIGHT in batch:  # a fixed weight of each step's surrogate (V-trace's rho)
+            adv = adv * batch[WEIGHT][idx]
         logp, entropy = self.actors[pid].log_prob(batch[C.OBS][idx], batch[C.ACTIONS][idx])
         if kept is not None:
             kept.append(logp.detach())

@@ -35,6 +35,7 @@ import torch
 from learner.algo import diagnostics
 from learner.algo.networks import Actor, Critic
 from learner.algo.ppo_loss import (
+    WEIGHT,
     explained_variance,
     surrogate_grad,
     surrogate_loss,
@@ -241,6 +242,8 @@ class StackedGroup:
         steps = [len(order) * (len(order[0]) // mb) for order in orders]
         assert steps == sorted(steps, reverse=True), "the policies with most steps first"
         columns = (*TRAINED, C.BORROWED) if split else TRAINED
+        if WEIGHT in batches[0]:
+            columns = (*columns, WEIGHT)
         data = _inputs(_schedule(batches, orders, mb, max(steps), columns), cfg)
         per_step = {col: t.unbind(1) for col, t in data.items()}
         kept = []
@@ -368,11 +371,13 @@ def _schedule(
 def _inputs(data: dict[str, torch.Tensor], cfg: PPOConfig) -> dict[str, torch.Tensor]:
     """``_schedule``'s columns [P, S, mb, ...] as the steps read them, with what depends
     on the data alone computed once for all steps: the advantages normalised per
-    minibatch (``minibatch_loss``'s), ``OLD`` (``surrogate_old``)."""
+    minibatch and weighted (``minibatch_loss``'s), ``OLD`` (``surrogate_old``)."""
     out = dict(data)
     adv = data[C.ADVANTAGES]
     if cfg.norm_adv and adv.shape[-1] > 1:
         out[C.ADVANTAGES] = (adv - adv.mean(-1, keepdim=True)) / (adv.std(-1, keepdim=True) + 1e-8)
+    if WEIGHT in data:  # a fixed weight of each step's surrogate (V-trace's rho)
+        out[C.ADVANTAGES] = out[C.ADVANTAGES] * data[WEIGHT]
     out[OLD] = surrogate_old(data[C.LOGP], cfg.ratio_mode)
     return out
 

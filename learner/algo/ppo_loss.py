@@ -26,6 +26,10 @@ LOGP_MAX = 10.0  # a density above e^10 is treated as e^10
 # ``learner.contract.columns``' derived ones:
 LEARNER_LOGP = "learner_logp"  # [B, K]: the learner's log-probs of the actions, at the start
 LOG_RHO = "log_rho"  # [B]: LEARNER_LOGP - the behaviour's LOGP, summed over K: log pi / mu
+# [B]: a fixed weight of each step's surrogate term, applied to its advantage after the
+# normalisation (selector.borrowed_weight "vtrace": V-trace's rho on borrowed steps, 1 on
+# own ones); absent: 1 throughout
+WEIGHT = "weight"
 
 
 def surrogate_loss(

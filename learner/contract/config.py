@@ -18,6 +18,7 @@ ALGOS = ("mpo", "ippo", "maddpg")
 RATIO_MODES = ("ratio", "difference")
 OWN_MODES = ("all", "effective")
 DONOR_MODES = ("all", "concurrent")
+BORROWED_WEIGHTS = ("ratio", "vtrace")
 CRITICS = ("central", "local")
 LR_SCHEDULES = ("constant", "linear")
 PFSP_MODES = ("hard", "variance", "uniform")
@@ -109,6 +110,15 @@ class SelectorConfig:
     # borrowed data is, as max_policy_lag bounds a policy's own episodes; not in the paper,
     # whose donors play at the same time (Sec. 4.3: "other policies at time t")
     max_donor_age: int = 0
+    # how a borrowed step enters the PPO batch. "ratio": as an own step would, its surrogate's
+    # ratio pi_theta / mu against the donor's log-probs mu and its targets from GAE (today's
+    # reading). "vtrace": IMPALA's V-trace (Espeholt et al. 2018, Sec. 4.1-4.2): its value
+    # target and advantage from V-trace with rho = min(rho_bar, pi / mu) and traces
+    # c = lambda min(c_bar, pi / mu), pi the learner at the update's start; its surrogate is
+    # on-policy style (ratio pi_theta / pi, clipped as PPO's) times rho as a fixed weight
+    borrowed_weight: str = "ratio"
+    rho_bar: float = 1.0  # V-trace's truncation of the importance weights (IMPALA: 1)
+    c_bar: float = 1.0  # V-trace's truncation of the traces (IMPALA: 1; <= rho_bar)
 
     def check(self) -> None:
         _one_of("selector.own", self.own, OWN_MODES)
@@ -117,6 +127,9 @@ class SelectorConfig:
         _in_unit("selector.min_prob", self.min_prob)
         _one_of("selector.donors", self.donors, DONOR_MODES)
         _non_negative("selector.max_donor_age", self.max_donor_age)
+        _one_of("selector.borrowed_weight", self.borrowed_weight, BORROWED_WEIGHTS)
+        _positive("selector.rho_bar", self.rho_bar)
+        _positive("selector.c_bar", self.c_bar)
 
 
 @dataclass
@@ -357,6 +370,11 @@ class TrainConfig:
         if self.runtime.learner_ranks > 1 and self.algo == "maddpg":
             raise ConfigError(
                 "runtime.learner_ranks: the data-parallel update is PPO's (mpo, ippo); use 1"
+            )
+        if self.runtime.learner_ranks > 1 and self.selector.borrowed_weight != "ratio":
+            raise ConfigError(
+                "runtime.learner_ranks: the data-parallel update trains the plain surrogate; "
+                f"selector.borrowed_weight {self.selector.borrowed_weight!r} needs 1"
             )
         self.imitation.check()
         if self.imitation.episodes > 0 and (self.algo == "maddpg" or ":" in self.env):

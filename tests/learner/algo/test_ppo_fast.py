@@ -13,6 +13,7 @@ from learner.algo.diagnostics import RATIO_KEYS
 from learner.algo.factory import make_algorithm
 from learner.algo.ppo import PPOAlgorithm
 from learner.algo.ppo_fast import TERMS, StackedGroup, train_stacked
+from learner.algo.ppo_loss import WEIGHT
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig, SelectorConfig, TrainConfig
 from learner.contract.mapping import PolicySpec
@@ -63,6 +64,15 @@ def _batches(algo: PPOAlgorithm, seed: int = 0) -> dict[str, dict[str, torch.Ten
     return out
 
 
+def _weigh(batches: dict[str, dict[str, torch.Tensor]]) -> None:
+    """Every other step weighted in [0, 1] (V-trace's rho of a borrowed step), the rest 1."""
+    gen = torch.Generator().manual_seed(5)
+    for batch in batches.values():
+        n = batch[C.OBS].shape[0]
+        rho = torch.rand(n, generator=gen)
+        batch[WEIGHT] = torch.where(torch.arange(n) % 2 == 0, rho, 1.0)
+
+
 def _assert_same_state(plain: PPOAlgorithm, fast: PPOAlgorithm) -> None:
     for pid in plain.actors:
         for module in ("actors", "critics"):
@@ -81,9 +91,12 @@ def _assert_same_state(plain: PPOAlgorithm, fast: PPOAlgorithm) -> None:
 
 @pytest.mark.parametrize("head", ["gaussian", "categorical"])
 @pytest.mark.parametrize("mode", ["ratio", "difference"])
-def test_one_minibatch_gives_the_same_losses_and_gradients(head, mode):
+@pytest.mark.parametrize("weighted", [False, True])
+def test_one_minibatch_gives_the_same_losses_and_gradients(head, mode, weighted):
     algo = _algo(head, mode, "separate")
     batches = _batches(algo)
+    if weighted:  # selector.borrowed_weight "vtrace": a fixed weight per step
+        _weigh(batches)
     pids = ["a", "b"]
     group = StackedGroup(
         [algo.actors[p] for p in pids],
@@ -139,10 +152,13 @@ def _borrowing(batches: dict[str, dict[str, torch.Tensor]]) -> None:
 
 @pytest.mark.parametrize("head", ["gaussian", "categorical"])
 @pytest.mark.parametrize("mode", ["ratio", "difference"])
-def test_own_and_borrowed_ratio_statistics_are_the_same_both_ways(head, mode):
+@pytest.mark.parametrize("weighted", [False, True])
+def test_own_and_borrowed_ratio_statistics_are_the_same_both_ways(head, mode, weighted):
     plain, fast = _algo(head, mode, "separate"), _algo(head, mode, "separate")
     batches = _batches(plain)
     _borrowing(batches)
+    if weighted:
+        _weigh(batches)
     want = {pid: plain.train_batch(pid, b, 0.02, split=True) for pid, b in batches.items()}
     got = train_stacked(
         batches, fast.actors, fast.critics, fast.optims, fast.cfg, fast.rng, 0.02, split=True
@@ -169,10 +185,13 @@ def test_policies_of_other_architectures_train_in_their_own_group():
     _assert_same_state(plain, fast)
 
 
-@pytest.mark.parametrize("mapping", ["kind", "agent"])
-def test_update_with_the_fast_path_is_the_plain_update(mapping):
+@pytest.mark.parametrize(
+    "mapping, borrowed_weight", [("kind", "ratio"), ("agent", "ratio"), ("agent", "vtrace")]
+)
+def test_update_with_the_fast_path_is_the_plain_update(mapping, borrowed_weight):
     """``PPOAlgorithm.update`` on recorded episodes of a discrete toy scene, both ways: one
-    policy for both walkers, or one each (they borrow each other's effective walks)."""
+    policy for both walkers, or one each (they borrow each other's effective walks, as
+    on-policy steps or V-trace's)."""
     algos = []
     for fast_update in (False, True):
         cfg = TrainConfig.from_dict(
@@ -180,6 +199,7 @@ def test_update_with_the_fast_path_is_the_plain_update(mapping):
                 "env": "tests.support.toy_env:WalkEnv",
                 "eval_episodes": 0,
                 "policy_mapping": mapping,
+                "selector": {"borrowed_weight": borrowed_weight},
                 "ppo": {
                     "hidden": 16,
                     "minibatch_size": 32,

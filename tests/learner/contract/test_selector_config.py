@@ -6,9 +6,10 @@ import pytest
 from learner.contract.config import ConfigError, SelectorConfig, TrainConfig
 
 
-def test_the_defaults_borrow_from_every_donor_of_any_age():
+def test_the_defaults_are_the_documented_selector():
     cfg = SelectorConfig()
     assert (cfg.donors, cfg.max_donor_age) == ("all", 0)
+    assert (cfg.borrowed_weight, cfg.rho_bar, cfg.c_bar) == ("ratio", 1.0, 1.0)
 
 
 @pytest.mark.parametrize(
@@ -17,6 +18,9 @@ def test_the_defaults_borrow_from_every_donor_of_any_age():
         ({"donors": "snapshots"}, "selector.donors"),
         ({"max_donor_age": -1}, "selector.max_donor_age"),
         ({"max_donor_age": 1.5}, "selector.max_donor_age"),
+        ({"borrowed_weight": "retrace"}, "selector.borrowed_weight"),
+        ({"rho_bar": 0}, "selector.rho_bar"),
+        ({"c_bar": -1.0}, "selector.c_bar"),
     ],
 )
 def test_bad_values_are_refused(selector, field):
