@@ -8,6 +8,8 @@ V-trace), the low-probability filter on borrowed steps, then ``epochs``
 passes of shuffled minibatches of the clipped surrogate, value loss and entropy
 bonus, with one gradient-norm clip. With ``ppo.fast_update`` the epochs of the policies of
 one architecture run together, their networks stacked (``ppo_fast``), at the same math.
+With ``selector.mode`` "sil" the PPO batch holds own trajectories only, and self-imitation
+steps on the effective ones, own and borrowed, follow the epochs (``sil``, ``train_sil``).
 """
 
 from __future__ import annotations
@@ -29,13 +31,17 @@ from learner.algo.ppo_loss import (
     surrogate_loss,
     value_loss,
 )
-from learner.algo.selector import Selected, select, snapshot_donors
+from learner.algo.selector import PLAIN, Selected, select, snapshot_donors
+from learner.algo.sil import SIL_KEYS, sil_loss
 from learner.algo.vtrace import vtrace
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig, SelectorConfig
 from learner.contract.episode import Episode, critic_obs, local_obs
 from learner.contract.inference import ActorWeights
 from learner.contract.mapping import PolicyMapping, PolicySpec
+
+# the trainers' statistics logged with the selector's (``<pid>/selector/<name>``)
+SELECTOR_KEYS = diagnostics.RATIO_KEYS | SIL_KEYS
 
 
 class PPOAlgorithm:
@@ -78,7 +84,7 @@ class PPOAlgorithm:
 
     # -- learning -------------------------------------------------------------
     def update(self, episodes: list[Episode], progress: float = 0.0) -> dict[str, float]:
-        batches, stats = self.batches(episodes)
+        batches, stats, imitated = self.round(episodes)
         left = max(1.0 - progress, 0.0)
         lr = self.cfg.lr * (left if self.cfg.lr_schedule == "linear" else 1.0)
         ent_coef = self.cfg.ent_coef * (left if self.cfg.ent_schedule == "linear" else 1.0)
@@ -90,6 +96,11 @@ class PPOAlgorithm:
                 raise RuntimeError(
                     "the data-parallel update trains the plain surrogate: "
                     "selector.borrowed_weight 'vtrace' needs runtime.learner_ranks 1"
+                )
+            if imitated:
+                raise RuntimeError(
+                    "the data-parallel update has no self-imitation steps: "
+                    "selector.mode 'sil' needs runtime.learner_ranks 1"
                 )
             trained = self.trainer(batches, lr, ent_coef)
         elif self.cfg.fast_update:  # the same minibatches and math, the policies stacked
@@ -107,9 +118,11 @@ class PPOAlgorithm:
             trained = {
                 pid: self.train_batch(pid, b, ent_coef, split=True) for pid, b in batches.items()
             }
+        for pid, batch in imitated.items():  # after the PPO epochs, on either path
+            trained.setdefault(pid, {}).update(self.train_sil(pid, batch))
         for pid, out in trained.items():
             for key, value in out.items():
-                section = "selector" if key in diagnostics.RATIO_KEYS else "losses"
+                section = "selector" if key in SELECTOR_KEYS else "losses"
                 stats[f"{pid}/{section}/{key}"] = value
             stats[f"{pid}/charts/learning_rate"] = lr
             stats[f"{pid}/charts/ent_coef"] = ent_coef
@@ -122,8 +135,25 @@ class PPOAlgorithm:
         """The round's training batch of each policy (the selector's choice, with advantages
         and returns, unlikely borrowed steps dropped) and the selector's counts, with what
         the batch says of own and borrowed steps apart (``diagnostics.batch_stats``)."""
+        batches, stats, _ = self.round(episodes)
+        return batches, stats
+
+    def round(
+        self, episodes: list[Episode]
+    ) -> tuple[dict[str, dict[str, torch.Tensor]], dict[str, float], dict]:
+        """``batches``, and with ``selector.mode`` "sil" the self-imitation batch of each
+        policy (its effective trajectories, own and borrowed, with their discounted returns):
+        then the PPO batches hold own trajectories only, and the selector's borrowed counts
+        are the self-imitation's."""
         donors = snapshot_donors(episodes, self.kinds)
         chosen, counts = select(episodes, self.kinds, self.selector_cfg, donors, self.version)
+        imitated = {}
+        if self.selector_cfg.mode == "sil":
+            for pid, items in chosen.items():
+                effective = [s for s in items if s.label != PLAIN]
+                if effective:
+                    imitated[pid] = self.batch(pid, effective, lam=1.0)
+                chosen[pid] = [s for s in items if not s.borrowed]
         batches = {}
         stats: dict[str, float] = {}
         for pid, items in chosen.items():
@@ -144,7 +174,7 @@ class PPOAlgorithm:
         for pid, n in counts.items():
             for key, value in n.as_dict().items():
                 stats[f"{pid}/selector/{key}"] = float(value)
-        return batches, stats
+        return batches, stats, imitated
 
     def critic_input(self, episode: Episode, agent: str) -> np.ndarray:
         """The critic's input of ``agent`` over ``episode``, ``[T + 1, dim]``: central (own
@@ -154,13 +184,17 @@ class PPOAlgorithm:
         return local_obs(episode, agent)
 
     @torch.no_grad()
-    def batch(self, pid: str, items: list[Selected]) -> dict[str, torch.Tensor]:
-        """Concatenate the chosen trajectories with their advantages and returns, and the
-        learner's log-probs of their actions at the update's start (``LEARNER_LOGP``,
-        ``LOG_RHO``). With ``selector.borrowed_weight`` "vtrace", a borrowed trajectory's
-        advantages and returns are V-trace's (``vtrace``), its surrogate's old log-probs
-        the learner's own and its weight (``WEIGHT``) V-trace's rho; own steps weigh 1."""
+    def batch(
+        self, pid: str, items: list[Selected], lam: float | None = None
+    ) -> dict[str, torch.Tensor]:
+        """Concatenate the chosen trajectories with their advantages and returns (GAE with
+        ``lam``, default ``ppo.gae_lambda``; 1: the discounted returns), and the learner's
+        log-probs of their actions at the update's start (``LEARNER_LOGP``, ``LOG_RHO``).
+        With ``selector.borrowed_weight`` "vtrace", a borrowed trajectory's advantages and
+        returns are V-trace's (``vtrace``), its surrogate's old log-probs the learner's own
+        and its weight (``WEIGHT``) V-trace's rho; own steps weigh 1."""
         cfg, sel, critic, dev = self.cfg, self.selector_cfg, self.critics[pid], self.device
+        lam = cfg.gae_lambda if lam is None else lam
         trajs = [item.trajectory for item in items]
         obs = torch.as_tensor(np.concatenate([t.obs for t in trajs]), device=dev)
         actions = torch.as_tensor(np.concatenate([t.actions for t in trajs]), device=dev)
@@ -182,7 +216,7 @@ class PPOAlgorithm:
                     terminated,
                     lr,
                     cfg.gamma,
-                    cfg.gae_lambda,
+                    lam,
                     sel.rho_bar,
                     sel.c_bar,
                 )
@@ -193,7 +227,7 @@ class PPOAlgorithm:
                     float(v[-1]),
                     terminated=terminated,
                     gamma=cfg.gamma,
-                    lam=cfg.gae_lambda,
+                    lam=lam,
                 )
                 w = np.ones(len(traj), np.float32)
             cobs.append(x[:-1])
@@ -246,7 +280,6 @@ class PPOAlgorithm:
         of own and borrowed steps apart (``diagnostics.ratio_stats``)."""
         cfg = self.cfg
         ent_coef = cfg.ent_coef if ent_coef is None else ent_coef
-        actor, critic, optim = self.actors[pid], self.critics[pid], self.optims[pid]
         n = int(batch[C.OBS].shape[0])
         mb = min(cfg.minibatch_size, n)
         sums: dict[str, float] = {}
@@ -259,15 +292,7 @@ class PPOAlgorithm:
                 idx = order[start : start + mb]
                 indices.append(idx)
                 loss, terms = self.minibatch_loss(pid, batch, idx, ent_coef, kept)
-                optim.zero_grad(set_to_none=True)
-                loss.backward()
-                if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
-                    torch.nn.utils.clip_grad_norm_(actor.parameters(), cfg.max_grad_norm)
-                    torch.nn.utils.clip_grad_norm_(critic.parameters(), cfg.max_grad_norm)
-                else:
-                    params = [p for g in optim.param_groups for p in g["params"]]
-                    torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
-                optim.step()
+                self.descend(pid, loss)
                 for key, value in terms.items():
                     sums[key] = sums.get(key, 0.0) + float(value.detach())
                 steps += 1
@@ -284,6 +309,44 @@ class PPOAlgorithm:
                     logp, batch[C.LOGP][idx], batch[C.BORROWED][idx], cfg.eps(), cfg.ratio_mode
                 )
             )
+        return out
+
+    def descend(self, pid: str, loss: torch.Tensor) -> None:
+        """One gradient step of policy ``pid`` on ``loss``: backward, the gradient-norm clip
+        (``ppo.grad_clip``), Adam."""
+        cfg, optim = self.cfg, self.optims[pid]
+        optim.zero_grad(set_to_none=True)
+        loss.backward()
+        if cfg.grad_clip == "separate":  # the critic's gradient cannot shrink the actor's
+            torch.nn.utils.clip_grad_norm_(self.actors[pid].parameters(), cfg.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(self.critics[pid].parameters(), cfg.max_grad_norm)
+        else:
+            params = [p for g in optim.param_groups for p in g["params"]]
+            torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+        optim.step()
+
+    def train_sil(self, pid: str, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """``selector.sil_epochs`` passes of shuffled minibatches (``ppo.minibatch_size``) of
+        ``selector.sil_coef`` x the self-imitation loss (``sil.sil_loss``) over one policy's
+        effective trajectories, each a gradient step as the PPO epochs'; the mean terms."""
+        sel = self.selector_cfg
+        n = int(batch[C.OBS].shape[0])
+        mb = min(self.cfg.minibatch_size, n)
+        sums: dict[str, float] = {}
+        steps = 0
+        for _ in range(sel.sil_epochs):
+            order = torch.as_tensor(self.rng.permutation(n), device=self.device)
+            for start in range(0, n - mb + 1, mb):
+                idx = order[start : start + mb]
+                logp, _ = self.actors[pid].log_prob(batch[C.OBS][idx], batch[C.ACTIONS][idx])
+                values = self.critics[pid](batch[C.CRITIC_OBS][idx])
+                loss, terms = sil_loss(logp, values, batch[C.RETURNS][idx], sel.sil_value_coef)
+                self.descend(pid, sel.sil_coef * loss)
+                for key, value in terms.items():
+                    sums[key] = sums.get(key, 0.0) + float(value.detach())
+                steps += 1
+        out = {key: value / max(steps, 1) for key, value in sums.items()}
+        out["sil_samples"] = float(n)
         return out
 
     def minibatch_loss(

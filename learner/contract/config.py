@@ -19,6 +19,7 @@ RATIO_MODES = ("ratio", "difference")
 OWN_MODES = ("all", "effective")
 DONOR_MODES = ("all", "concurrent")
 BORROWED_WEIGHTS = ("ratio", "vtrace")
+SELECTOR_MODES = ("borrow", "sil")
 CRITICS = ("central", "local")
 LR_SCHEDULES = ("constant", "linear")
 PFSP_MODES = ("hard", "variance", "uniform")
@@ -119,6 +120,17 @@ class SelectorConfig:
     borrowed_weight: str = "ratio"
     rho_bar: float = 1.0  # V-trace's truncation of the importance weights (IMPALA: 1)
     c_bar: float = 1.0  # V-trace's truncation of the traces (IMPALA: 1; <= rho_bar)
+    # what the effective trajectories are for. "borrow": others' join the PPO batch (Sec. 4.3,
+    # as read above). "sil": self-imitation (Oh et al. 2018, "Self-Imitation Learning", Eq.
+    # 1-3): the PPO batch holds the policy's own trajectories only, and after the PPO epochs
+    # sil_epochs passes of minibatches over the effective trajectories, own and borrowed (as
+    # chosen above), train sil_coef x (-log pi(a|s) max(R - V(s), 0) + sil_value_coef x
+    # 0.5 max(R - V(s), 0)^2), R the discounted return: they are imitated only where the
+    # return beats the critic's value
+    mode: str = "borrow"
+    sil_coef: float = 1.0  # weight of the self-imitation loss
+    sil_value_coef: float = 0.01  # its value term's weight (SIL's beta^sil, 0.01)
+    sil_epochs: int = 1  # passes over the effective trajectories per update
 
     def check(self) -> None:
         _one_of("selector.own", self.own, OWN_MODES)
@@ -130,6 +142,15 @@ class SelectorConfig:
         _one_of("selector.borrowed_weight", self.borrowed_weight, BORROWED_WEIGHTS)
         _positive("selector.rho_bar", self.rho_bar)
         _positive("selector.c_bar", self.c_bar)
+        _one_of("selector.mode", self.mode, SELECTOR_MODES)
+        _non_negative("selector.sil_coef", self.sil_coef)
+        _non_negative("selector.sil_value_coef", self.sil_value_coef)
+        _positive("selector.sil_epochs", self.sil_epochs)
+        if self.mode == "sil" and self.borrowed_weight != "ratio":
+            raise ConfigError(
+                "selector.borrowed_weight: weighs borrowed steps of the PPO batch; "
+                "mode 'sil' borrows none into it"
+            )
 
 
 @dataclass
@@ -375,6 +396,11 @@ class TrainConfig:
             raise ConfigError(
                 "runtime.learner_ranks: the data-parallel update trains the plain surrogate; "
                 f"selector.borrowed_weight {self.selector.borrowed_weight!r} needs 1"
+            )
+        if self.runtime.learner_ranks > 1 and self.selector.mode != "borrow":
+            raise ConfigError(
+                "runtime.learner_ranks: the data-parallel update has no self-imitation "
+                "steps; selector.mode 'sil' needs 1"
             )
         self.imitation.check()
         if self.imitation.episodes > 0 and (self.algo == "maddpg" or ":" in self.env):

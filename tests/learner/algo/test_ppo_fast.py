@@ -186,12 +186,18 @@ def test_policies_of_other_architectures_train_in_their_own_group():
 
 
 @pytest.mark.parametrize(
-    "mapping, borrowed_weight", [("kind", "ratio"), ("agent", "ratio"), ("agent", "vtrace")]
+    "mapping, selector",
+    [
+        ("kind", {}),
+        ("agent", {}),
+        ("agent", {"borrowed_weight": "vtrace"}),
+        ("agent", {"mode": "sil"}),
+    ],
 )
-def test_update_with_the_fast_path_is_the_plain_update(mapping, borrowed_weight):
+def test_update_with_the_fast_path_is_the_plain_update(mapping, selector):
     """``PPOAlgorithm.update`` on recorded episodes of a discrete toy scene, both ways: one
     policy for both walkers, or one each (they borrow each other's effective walks, as
-    on-policy steps or V-trace's)."""
+    on-policy steps, V-trace's, or for self-imitation after the epochs)."""
     algos = []
     for fast_update in (False, True):
         cfg = TrainConfig.from_dict(
@@ -199,7 +205,7 @@ def test_update_with_the_fast_path_is_the_plain_update(mapping, borrowed_weight)
                 "env": "tests.support.toy_env:WalkEnv",
                 "eval_episodes": 0,
                 "policy_mapping": mapping,
-                "selector": {"borrowed_weight": borrowed_weight},
+                "selector": selector,
                 "ppo": {
                     "hidden": 16,
                     "minibatch_size": 32,
@@ -220,4 +226,6 @@ def test_update_with_the_fast_path_is_the_plain_update(mapping, borrowed_weight)
     if mapping == "agent":
         pid = next(iter(algos[0].actors))
         assert plain[f"{pid}/selector/borrowed_steps"] > 0
-        assert np.isfinite(plain[f"{pid}/selector/borrowed_ratio_q90"])
+        sil = selector.get("mode") == "sil"
+        assert np.isfinite(plain[f"{pid}/selector/borrowed_ratio_q90"]) != sil
+        assert (plain.get(f"{pid}/selector/sil_samples", 0) > 0) == sil
