@@ -88,7 +88,7 @@ class PPOAlgorithm:
         left = max(1.0 - progress, 0.0)
         lr = self.cfg.lr * (left if self.cfg.lr_schedule == "linear" else 1.0)
         ent_coef = self.cfg.ent_coef * (left if self.cfg.ent_schedule == "linear" else 1.0)
-        for pid in batches:
+        for pid in {*batches, *imitated}:
             for group in self.optims[pid].param_groups:
                 group["lr"] = lr
         if self.trainer is not None:  # over several processes (data parallel)
