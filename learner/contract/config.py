@@ -315,9 +315,9 @@ class TrainConfig:
     env_config: dict = field(default_factory=dict)  # keyword overrides of the env's config
     algo: str = "mpo"  # "mpo" (Sec. 4), "ippo" (the PPO baseline), "maddpg"
     scenes: int = 4  # M parallel scenes (Sec. 4.1)
-    steps: int = 3_000_000  # budget: env steps over all scenes (about 8.5 min here, distributed)
+    steps: int = 3_000_000  # budget: env steps over all scenes (5-6 min on 2 cores, distributed)
     time_limit: float = 0.0  # or stop after this many seconds of training (0: no limit)
-    seed: int = 0
+    seed: int = 0  # seeds the networks, the scenes and the league; evaluation uses it too
     steps_per_round: int = 4_096  # env steps of complete episodes between updates
     policy_mapping: str = (
         "auto"  # "auto", "kind", "team_kind" or "agent" (learner.contract.mapping)
