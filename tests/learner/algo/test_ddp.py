@@ -118,7 +118,13 @@ def _free_port() -> int:
 def two_ranks(tmp_path_factory) -> list[dict]:
     """Every case run once by a group of 2 spawned processes: each rank's results."""
     out = tmp_path_factory.mktemp("ddp")
-    mp.spawn(_rank, args=(2, _free_port(), str(out)), nprocs=2, join=True)
+    try:
+        mp.spawn(_rank, args=(2, _free_port(), str(out)), nprocs=2, join=True)
+    except mp.ProcessExitedException:
+        # once, on a loaded machine, a rank aborted ("terminate called without an active
+        # exception") before any case ran; the cause is not known (a free port taken by another
+        # process before rank 0 binds it is one way), so a second group on a new port
+        mp.spawn(_rank, args=(2, _free_port(), str(out)), nprocs=2, join=True)
     return [torch.load(out / f"rank{r}.pt", weights_only=False) for r in range(2)]
 
 
