@@ -3,9 +3,10 @@
 Each page is one scenario in a fresh working directory: the files its code blocks name
 (```` ```python title="chase.py" ````) are written first, then every line of its ```` ```bash ````
 blocks runs in order, in ``bash``, with the project's ``.venv/bin`` first on the ``PATH``.
-What changes from the page is only the budget: ``mpo train`` gets ``--steps 3000``,
-``mpo eval`` and ``mpo crossplay`` a few episodes, the paper's experiments a hundredth of
-their budget (``BUDGET`` below). A line ending in ``&`` runs in the background, as in a
+What changes from the page is only the budget: ``mpo train`` gets ``--steps 3000`` (in
+the background: a time limit) and a few evaluation episodes, ``mpo eval`` and ``mpo
+crossplay`` a few episodes, the paper's experiments three thousandths of their budget
+(``BUDGET`` below) on their first seed. A line ending in ``&`` runs in the background, as in a
 shell, and the lines after it are retried until they succeed (a user waits for the
 learner to come up). A server (``mpo serve``, ``tensorboard``) is started, must answer
 its health check, and is stopped again.
@@ -156,7 +157,7 @@ def with_budget(cmd: str, background: bool) -> str:
     if re.match(r"^mpo train\b", cmd):
         if background:
             limit = f" --time-limit {BACKGROUND_TRAIN_LIMIT}"
-            return cmd + ("" if "--time-limit" in cmd else limit)
+            return cmd + ("" if "--time-limit" in cmd else limit) + " --eval-episodes 4"
         steps = 2 * TRAIN_STEPS if "--resume" in cmd else TRAIN_STEPS
         return cmd + f" --steps {steps} --eval-episodes 4 --no-progress"
     if re.match(r"^mpo (eval|crossplay)\b", cmd):
@@ -164,7 +165,7 @@ def with_budget(cmd: str, background: bool) -> str:
     m = re.match(r"^python benchmarks/paper/run\.py (\w+)", cmd)
     if m:
         return cmd + (
-            f" --budget {BUDGET} --episodes 4 --jobs 1"
+            f" --budget {BUDGET} --episodes 4 --jobs 1 --seeds 1"
             f" --runs-dir runs/paper --out paper-results/{m.group(1)}"
         )
     return cmd

@@ -120,6 +120,7 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
                 "n": len(rates),
             }
         summary["groups"][name] = g
+    summary["differences"] = differences(summary, groups, (row, col))
     (out / "eval.json").write_text(json.dumps(summary, indent=2))
     (out / "eval.md").write_text(eval_markdown(exp, summary, runs))
     print((out / "eval.md").read_text())
@@ -139,6 +140,41 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
             _rel(out),
         ]
         _call(argv)
+
+
+def differences(summary: dict[str, Any], groups: dict[str, list], seats) -> dict[str, Any]:
+    """The first group (the experiment's first method) minus each other, per seat, two ways: the
+    pooled episodes' difference of proportions with its 95 % interval (Wald, two independent
+    proportions), and a bootstrap over seeds of the difference of the seed means (10,000
+    resamples of each group's seeds, percentile 95 % interval)."""
+    names = list(groups)
+    if len(names) < 2:
+        return {}
+    rng = np.random.default_rng(0)
+    base = names[0]
+    out: dict[str, Any] = {}
+    for name in names[1:]:
+        out[name] = {"from": base}
+        for seat in seats:
+            counts = {}
+            for g in (name, base):
+                res = [summary["runs"][r.label][seat] for r in groups[g]]
+                k = sum(x["successes"] for x in res)
+                n = sum(x["episodes"] for x in res)
+                counts[g] = (k, n, np.array([x["success_rate"] for x in res]))
+            (k1, n1, r1), (k2, n2, r2) = counts[base], counts[name]
+            p1, p2 = k1 / n1, k2 / n2
+            half = 1.96 * np.sqrt(p1 * (1 - p1) / n1 + p2 * (1 - p2) / n2)
+            boot = rng.choice(r1, (10_000, len(r1))).mean(1) - rng.choice(
+                r2, (10_000, len(r2))
+            ).mean(1)
+            out[name][seat] = {
+                "pooled": p1 - p2,
+                "pooled_ci95": [p1 - p2 - half, p1 - p2 + half],
+                "seed_mean": float(r1.mean() - r2.mean()),
+                "seed_bootstrap_ci95": [float(x) for x in np.percentile(boot, [2.5, 97.5])],
+            }
+    return out
 
 
 def fingerprint(run_path: Path) -> str:
@@ -201,6 +237,27 @@ def eval_markdown(exp: dict[str, Any], summary: dict[str, Any], runs: list) -> s
             for a in (row, col)
         ]
         lines.append(f"| {name} | {g[row]['n']} | {cells[0]} | {cells[1]} |")
+    diffs = summary.get("differences") or {}
+    if diffs:
+        base = next(iter(diffs.values()))["from"]
+        lines += [
+            "",
+            f"{base} minus each group, in points: the pooled episodes (Wald 95 % interval), "
+            "and the seed means (bootstrap over seeds, 95 %):",
+            "",
+            f"| {base} minus | {row} pooled | {row} seeds | {col} pooled | {col} seeds |",
+            "|---|---|---|---|---|",
+        ]
+        for name, d in diffs.items():
+            cells = []
+            for a in (row, col):
+                lo, hi = d[a]["pooled_ci95"]
+                blo, bhi = d[a]["seed_bootstrap_ci95"]
+                cells += [
+                    f"{100 * d[a]['pooled']:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}]",
+                    f"{100 * d[a]['seed_mean']:+.1f} [{100 * blo:+.1f}, {100 * bhi:+.1f}]",
+                ]
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -10,12 +10,18 @@ An experiment is a YAML file beside this script (``usv_methods.yaml`` ...): meth
 scene counts, seeds and the env-step budget. Stages, each skipping what is done, so a
 stopped experiment continues where it stopped:
 
-    train    one ``mpo train --serial`` per (method, M, seed), in runs/paper/<exp>/
+    train    one ``mpo train --serial`` per (method, M, seed), in runs/paper/<exp>/ (with
+             ``distributed: true``: the default distributed ``mpo train``, an embedded
+             local Ray per run, and ``scenes: [auto]`` for its default of one scene per CPU)
     eval     ``mpo eval``: each run's attacker (striker) and defender (goalie) against
              the scripted opponents, 1000 episodes; ``mpo crossplay`` on the seed-0 runs
     figures  ``mpo plot curves`` over the seeds, a trajectory plot and a GIF of an episode
 
 Results (JSON, markdown tables, PNG) go to benchmarks/paper/results/<exp>/.
+
+A method's settings are TrainConfig keys (``selector: {enabled: false}``), its own ``steps``
+where it has another budget, and ``wallclock_of: <method>``: a budget in wall-clock equal to
+that method's run of the same seed and M (its ``wall_seconds``; trained after it).
 
 Run it from the repo root with the project installed (``pip install -e .``): the run
 paths in the printed commands and the JSON are relative to the working directory.
@@ -24,6 +30,7 @@ paths in the printed commands and the JSON are relative to the working directory
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import os
@@ -52,7 +59,9 @@ KEYS = {
     "train",
     "crossplay",
     "speed_level",
+    "distributed",
 }
+AUTO = "auto"  # scenes: the default of mpo train (4 serial, one per CPU distributed)
 
 
 @dataclass(frozen=True)
@@ -63,6 +72,8 @@ class Run:
     seed: int
     path: Path
     config: dict[str, Any]
+    distributed: bool = False
+    wallclock_of: str | None = None  # the method whose wall-clock is this run's budget
 
     @property
     def label(self) -> str:
@@ -96,20 +107,39 @@ def plan(exp: dict[str, Any], budget: float, runs_dir: Path) -> list[Run]:
         # a method may take its runs from another experiment (the same settings, trained
         # once): its run folders are that experiment's
         source = opts.pop("runs_from", exp["name"])
-        factor = scenes if exp.get("per_scene") else 1
+        wallclock_of = opts.pop("wallclock_of", None)
+        if wallclock_of is not None and wallclock_of not in exp["methods"]:
+            raise SystemExit(f"run.py: {method}: wallclock_of {wallclock_of!r} is no method")
+        auto = scenes == AUTO
+        if auto and exp.get("per_scene"):
+            raise SystemExit("run.py: scenes: auto and per_scene do not go together")
+        factor = 1 if auto or not exp.get("per_scene") else scenes
+        steps = opts.pop("steps", exp["steps"])
         config = {
             **(exp.get("train") or {}),
             "env": exp["env"],
             **opts,  # the method: its algo and any other TrainConfig settings
-            "scenes": scenes,
             "seed": seed,
-            "steps": int(exp["steps"] * budget * factor),
+            "steps": int(steps * budget * factor),
             "eval_episodes": 0,  # the eval stage plays 1000 episodes per side instead
         }
+        if not auto:
+            config["scenes"] = scenes
         if exp.get("steps_per_round"):
             config["steps_per_round"] = int(exp["steps_per_round"] * factor)
         path = runs_dir / source / f"{method}-m{scenes}-s{seed}"
-        runs.append(Run(method, opts["algo"], scenes, seed, path, config))
+        runs.append(
+            Run(
+                method,
+                opts["algo"],
+                scenes,
+                seed,
+                path,
+                config,
+                bool(exp.get("distributed")),
+                wallclock_of,
+            )
+        )
     return runs
 
 
@@ -122,7 +152,8 @@ def train_one(run: Run) -> tuple[Run, int, float]:
     cfg = run.path.parent / f"{run.label}.yaml"
     cfg.write_text(yaml.safe_dump(run.config, sort_keys=False))
     resume = (run.path / "checkpoints" / "latest.pt").exists()
-    cmd = mpo("train", "--serial", "--no-progress", "--config", str(cfg))
+    cmd = mpo("train", *([] if run.distributed else ["--serial"]), "--no-progress")
+    cmd += ["--config", str(cfg)]
     cmd += ["--resume", str(run.path)] if resume else ["--out", str(run.path)]
     start = time.perf_counter()
     with open(run.path.parent / f"{run.label}.log", "a") as log:
@@ -147,17 +178,46 @@ def check_settings(runs: list[Run]) -> None:
             raise SystemExit(f"train: {cfg} holds other settings than {run.label} here")
 
 
-def stage_train(runs: list[Run], jobs: int) -> None:
-    check_settings(runs)
+def with_wallclock(run: Run, runs: list[Run]) -> Run:
+    """``run`` with its time limit: the wall-clock of the run it follows (same seed and M),
+    read from that run's summary; ``run`` as it is when it follows none."""
+    if run.wallclock_of is None:
+        return run
+    (ref,) = [
+        r for r in runs if (r.method, r.seed, r.scenes) == (run.wallclock_of, run.seed, run.scenes)
+    ]
+    summary = json.loads((ref.path / "summary.json").read_text())
+    seconds = round(float(summary["counters"]["wall_seconds"]), 1)
+    return dataclasses.replace(run, config={**run.config, "time_limit": seconds})
+
+
+def stage_train(runs: list[Run], jobs: int, everything: list[Run] | None = None) -> None:
+    everything = everything or runs
+    check_settings([r for r in runs if r.wallclock_of is None])
     todo = [r for r in runs if not r.done]
     print(f"train: {len(runs) - len(todo)} of {len(runs)} runs done, {len(todo)} to go")
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        for run, rc, seconds in pool.map(train_one, todo):
-            state = "ok" if rc == 0 else f"FAILED (exit {rc}, see {run.label}.log)"
-            print(
-                f"  {run.label:<22} {run.config['steps']:>10,} steps  {seconds:7.0f} s  {state}",
-                flush=True,
+    # first the runs whose budget is env steps, then those timed by one of them
+    for wave in ([r for r in todo if r.wallclock_of is None], [r for r in todo if r.wallclock_of]):
+        missing = [
+            r.label
+            for r in wave
+            if r.wallclock_of
+            and not any(
+                (o.method, o.seed, o.scenes) == (r.wallclock_of, r.seed, r.scenes) and o.done
+                for o in everything
             )
+        ]
+        if missing:
+            raise SystemExit(f"train: {', '.join(missing)} wait for their wallclock_of runs")
+        wave = [with_wallclock(r, everything) for r in wave]
+        check_settings(wave)
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            for run, rc, seconds in pool.map(train_one, wave):
+                state = "ok" if rc == 0 else f"FAILED (exit {rc}, see {run.label}.log)"
+                budget = f"{run.config['steps']:>10,} steps"
+                if "time_limit" in run.config:
+                    budget += f" or {run.config['time_limit']:.0f} s"
+                print(f"  {run.label:<22} {budget}  {seconds:7.0f} s  {state}", flush=True)
     failed = [r.label for r in runs if not r.done]
     if failed:
         raise SystemExit(f"train: runs without a summary: {', '.join(failed)}")
@@ -187,6 +247,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--jobs", type=int, default=1, help="runs trained at once")
     parser.add_argument(
+        "--seeds",
+        type=int,
+        default=0,
+        help="only the experiment's first N seeds (default 0: all; a quick look, or a first "
+        "pass that a later call with more seeds extends)",
+    )
+    parser.add_argument(
         "--methods",
         default="",
         help="comma-separated: only these methods' runs (default: all the experiment's)",
@@ -200,9 +267,13 @@ def main(argv: list[str] | None = None) -> int:
         help="results folder (default benchmarks/paper/results/<experiment>)",
     )
     args = parser.parse_args(argv)
-    if not args.budget > 0 or args.jobs < 1 or args.episodes < 1:
-        parser.error("--budget must be > 0, --jobs and --episodes >= 1")
+    if not args.budget > 0 or args.jobs < 1 or args.episodes < 1 or args.seeds < 0:
+        parser.error("--budget must be > 0, --jobs and --episodes >= 1, --seeds >= 0")
     exp = load_experiment(args.experiment)
+    if args.seeds:
+        if args.seeds > len(exp["seeds"]):
+            parser.error(f"--seeds: {args.experiment} has {len(exp['seeds'])} seeds")
+        exp["seeds"] = exp["seeds"][: args.seeds]
     runs = plan(exp, args.budget, args.runs_dir.resolve())
     to_train = runs
     if args.methods:
@@ -230,7 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     for stage in stages:
         if stage == "train":
-            stage_train(to_train, args.jobs)
+            stage_train(to_train, args.jobs, runs)
         elif stage == "eval":
             stage_eval(exp, runs, out, args.episodes)
         else:

@@ -43,7 +43,7 @@ import torch
 import torch.distributed as dist
 
 from learner.algo.networks import Actor, Critic
-from learner.algo.ppo_loss import explained_variance, surrogate_loss, value_loss
+from learner.algo.ppo_loss import WEIGHT, explained_variance, surrogate_loss, value_loss
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig
 
@@ -138,6 +138,8 @@ def share_loss(
     if cfg.norm_adv and mb > 1:
         mean, std = global_mean_std(adv, mb, group)
         adv = (adv - mean) / (std + 1e-8)
+    if WEIGHT in shard:  # a fixed weight of each step's surrogate (V-trace's rho)
+        adv = adv * shard[WEIGHT][local]
     if k == 0:  # no transition of this minibatch here: a zero gradient, to the all-reduce
         for p in [*actor.parameters(), *critic.parameters()]:
             p.grad = torch.zeros_like(p)

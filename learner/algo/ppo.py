@@ -92,11 +92,6 @@ class PPOAlgorithm:
             for group in self.optims[pid].param_groups:
                 group["lr"] = lr
         if self.trainer is not None:  # over several processes (data parallel)
-            if any(WEIGHT in b for b in batches.values()):
-                raise RuntimeError(
-                    "the data-parallel update trains the plain surrogate: "
-                    "selector.borrowed_weight 'vtrace' needs runtime.learner_ranks 1"
-                )
             if imitated:
                 raise RuntimeError(
                     "the data-parallel update has no self-imitation steps: "

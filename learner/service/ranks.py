@@ -29,6 +29,7 @@ import torch.distributed as dist
 
 from learner.algo.ddp import backend_for, train_shard
 from learner.algo.factory import make_algorithm
+from learner.algo.ppo_loss import WEIGHT
 from learner.contract import columns as C
 from learner.contract.config import TrainConfig
 from learner.contract.problem import build_problem
@@ -51,7 +52,7 @@ def cut(batches: dict[str, dict[str, torch.Tensor]], ranks: int) -> list[dict]:
     shards: list[dict[str, dict[str, torch.Tensor]]] = [{} for _ in range(ranks)]
     for pid, batch in batches.items():
         for r, (lo, hi) in enumerate(shard_rows(int(batch[C.OBS].shape[0]), ranks)):
-            shards[r][pid] = {col: batch[col][lo:hi] for col in SHARDED}
+            shards[r][pid] = {col: batch[col][lo:hi] for col in (*SHARDED, WEIGHT) if col in batch}
     return shards
 
 

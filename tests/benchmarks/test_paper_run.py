@@ -104,3 +104,92 @@ def test_the_eval_stage_plays_only_the_matches_it_has_not(tmp_path, monkeypatch)
     assert report.crossplay_done(cp, first, 10) and not report.crossplay_done(cp, first, 20)
     os.utime(runs[0].path / "checkpoints" / "latest.pt", (later, later))  # retrained since
     assert not report.crossplay_done(cp, first, 10)
+
+
+def test_a_distributed_experiment_runs_mpo_train_without_serial_and_its_default_scenes(
+    tmp_path, monkeypatch
+):
+    exp = run.load_experiment("usv_default_budget")
+    runs = run.plan(exp, 1.0, tmp_path)
+    assert len(runs) == len(exp["methods"]) * len(exp["seeds"])
+    assert all(r.distributed and "scenes" not in r.config for r in runs)
+    assert {r.config["steps"] for r in runs} == {3_000_000}
+    calls = []
+    monkeypatch.setattr(run.subprocess, "call", lambda cmd, **kw: calls.append(cmd) or 0)
+    run.train_one(runs[0])
+    assert "train" in calls[0] and "--serial" not in calls[0]
+    serial = run.plan(run.load_experiment("usv_methods"), 1.0, tmp_path)[0]
+    run.train_one(serial)
+    assert "--serial" in calls[1]
+
+
+def test_a_wallclock_budget_is_the_time_of_its_methods_run_of_the_same_seed(tmp_path, monkeypatch):
+    exp = {
+        "name": "x",
+        "env": "usv",
+        "methods": {
+            "mpo": {"algo": "mpo"},
+            "maddpg": {"algo": "maddpg", "steps": 50_000_000, "wallclock_of": "mpo"},
+        },
+        "scenes": [2],
+        "seeds": [0, 1],
+        "steps": 1000,
+    }
+    runs = run.plan(exp, 1.0, tmp_path)
+    maddpg = [r for r in runs if r.method == "maddpg"]
+    assert [r.config["steps"] for r in maddpg] == [50_000_000, 50_000_000]
+    with pytest.raises(SystemExit, match="wait for their wallclock_of runs"):
+        run.stage_train(maddpg, 1, runs)  # the MPO runs are not trained yet
+    trained = []
+
+    def fake_train(r):
+        r.path.mkdir(parents=True, exist_ok=True)
+        wall = 100.0 + r.seed if r.method == "mpo" else 1.0
+        counters = {"counters": {"wall_seconds": wall}}
+        (r.path / "summary.json").write_text(json.dumps(counters))
+        trained.append((r.label, r.config.get("time_limit")))
+        return r, 0, wall
+
+    monkeypatch.setattr(run, "train_one", fake_train)
+    run.stage_train(runs, 1, runs)
+    # the step-budget runs first, then each timed run with its seed's MPO wall-clock
+    assert trained == [
+        ("mpo-m2-s0", None),
+        ("mpo-m2-s1", None),
+        ("maddpg-m2-s0", 100.0),
+        ("maddpg-m2-s1", 101.0),
+    ]
+    with pytest.raises(SystemExit, match="no method"):
+        run.plan({**exp, "methods": {"m": {"algo": "mpo", "wallclock_of": "nope"}}}, 1.0, tmp_path)
+
+
+def test_the_differences_table_gives_the_first_method_minus_each_other(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks" / "paper"))
+    report = importlib.import_module("report")
+
+    class R:
+        def __init__(self, label):
+            self.label = label
+
+    def res(k):
+        return {"successes": k, "episodes": 100, "success_rate": k / 100}
+
+    groups = {"a": [R("a0"), R("a1")], "b": [R("b0"), R("b1")]}
+    summary = {
+        "runs": {
+            "a0": {"x": res(60), "y": res(30)},
+            "a1": {"x": res(70), "y": res(30)},
+            "b0": {"x": res(40), "y": res(30)},
+            "b1": {"x": res(50), "y": res(30)},
+        }
+    }
+    d = report.differences(summary, groups, ("x", "y"))["b"]
+    assert d["from"] == "a"
+    assert d["x"]["pooled"] == pytest.approx(0.2)
+    lo, hi = d["x"]["pooled_ci95"]
+    half = 1.96 * (0.65 * 0.35 / 200 + 0.45 * 0.55 / 200) ** 0.5
+    assert (lo, hi) == pytest.approx((0.2 - half, 0.2 + half))
+    assert d["x"]["seed_mean"] == pytest.approx(0.2)
+    blo, bhi = d["x"]["seed_bootstrap_ci95"]
+    assert 0.05 <= blo <= 0.2 <= bhi <= 0.35
+    assert d["y"]["pooled"] == 0 and d["y"]["seed_bootstrap_ci95"] == [0.0, 0.0]

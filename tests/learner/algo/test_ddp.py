@@ -2,7 +2,8 @@
 ``train_batch`` on the whole batch: 2 CPU processes (gloo on 127.0.0.1), each with a part
 of the batch, end one update (4 minibatches x 2 epochs) with the parameters, Adam step
 count and statistics of one process on the whole batch, for both heads, both ratio modes
-and both gradient clips, one split leaving some minibatches without any of rank 1's; and a
+and both gradient clips, a batch with fixed weights on its surrogate terms (V-trace's rho),
+one split leaving some minibatches without any of rank 1's; and a
 1-process group gives train_batch's result to the bit.
 
 The 2-process cases share one spawned group (module fixture): its cost is the processes'
@@ -20,6 +21,7 @@ import torch.multiprocessing as mp
 
 from learner.algo.ddp import sync_parameters, train_shard
 from learner.algo.ppo import PPOAlgorithm
+from learner.algo.ppo_loss import WEIGHT
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig, SelectorConfig
 from learner.contract.mapping import PolicySpec
@@ -35,7 +37,10 @@ CASES = {
     "categorical-difference": ("categorical", "difference", "joint", 160),
     # rank 1 holds 3 transitions: some minibatches have none of them
     "gaussian-ratio-uneven": ("gaussian", "ratio", "joint", N - 3),
+    # selector.borrowed_weight "vtrace": every other step's surrogate weighted by a rho in [0, 1]
+    "gaussian-ratio-weighted": ("gaussian", "ratio", "separate", 160),
 }
+WEIGHTED = {"gaussian-ratio-weighted"}
 
 
 def _algo(head: str, mode: str, clip: str) -> PPOAlgorithm:
@@ -49,13 +54,14 @@ def _algo(head: str, mode: str, clip: str) -> PPOAlgorithm:
 
 
 @torch.no_grad()
-def _batch(algo: PPOAlgorithm) -> dict[str, torch.Tensor]:
-    """Actions drawn from the actor, behaviour log-probs near its own."""
+def _batch(algo: PPOAlgorithm, weighted: bool = False) -> dict[str, torch.Tensor]:
+    """Actions drawn from the actor, behaviour log-probs near its own; ``weighted``: every
+    other step's surrogate weighted in [0, 1] (``WEIGHT``, V-trace's rho), the rest 1."""
     gen = torch.Generator().manual_seed(0)
     obs = torch.randn(N, OBS, generator=gen)
     actions = algo.actors["a"].distribution(obs).sample()
     logp, _ = algo.actors["a"].log_prob(obs, actions)
-    return {
+    batch = {
         C.OBS: obs,
         C.CRITIC_OBS: torch.randn(N, 2 * OBS, generator=gen),
         C.ACTIONS: actions,
@@ -65,6 +71,10 @@ def _batch(algo: PPOAlgorithm) -> dict[str, torch.Tensor]:
         C.VALUES: torch.randn(N, generator=gen),
         C.BORROWED: torch.zeros(N, dtype=torch.bool),
     }
+    if weighted:
+        batch[C.BORROWED] = torch.arange(N) % 2 == 1
+        batch[WEIGHT] = torch.where(batch[C.BORROWED], torch.rand(N, generator=gen), 1.0)
+    return batch
 
 
 def _state(algo: PPOAlgorithm, stats: dict[str, float]) -> dict:
@@ -89,7 +99,7 @@ def _rank(rank: int, world: int, port: int, out: str) -> None:
         results = {}
         for name, (head, mode, clip, split) in CASES.items():
             algo = _algo(head, mode, clip)
-            batch = _batch(algo)
+            batch = _batch(algo, name in WEIGHTED)
             if rank == 1:  # rank 1 starts elsewhere: sync_parameters gives it rank 0's
                 with torch.no_grad():
                     for p in algo.actors["a"].parameters():
@@ -131,7 +141,7 @@ def two_ranks(tmp_path_factory) -> list[dict]:
 def _plain(name: str) -> dict:
     head, mode, clip, _ = CASES[name]
     algo = _algo(head, mode, clip)
-    stats = algo.train_batch("a", _batch(algo), ENT)
+    stats = algo.train_batch("a", _batch(algo, name in WEIGHTED), ENT)
     return _state(algo, stats)
 
 
