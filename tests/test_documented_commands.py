@@ -185,8 +185,20 @@ def serve_port(cmd: str) -> tuple[str, int]:
     return re.sub(r"\s--port\s+\d+", "", cmd) + f" --port {port}", port
 
 
-def answers(cmd: str, port: int) -> bool:
-    """Whether the server of ``cmd`` answers its health check on ``port``."""
+def tls_ca(cmd: str, cwd: Path) -> str:
+    """The certificate a client of ``mpo serve`` trusts: ``--tls-cert``'s, or the one
+    ``--tls-self-signed`` writes beside the export; "" for a plain-TCP front."""
+    m = re.search(r"--tls-cert\s+(\S+)", cmd)
+    if m:
+        return str(cwd / m.group(1))
+    if "--tls-self-signed" in cmd:
+        return str(cwd / cmd.split()[2] / "tls" / "cert.pem")
+    return ""
+
+
+def answers(cmd: str, port: int, ca: str = "") -> bool:
+    """Whether the server of ``cmd`` answers its health check on ``port`` (over TLS,
+    trusting ``ca``, where given)."""
     if cmd.startswith("tensorboard"):
         import urllib.request
 
@@ -198,7 +210,9 @@ def answers(cmd: str, port: int) -> bool:
     import grpc
     from grpc_health.v1 import health_pb2, health_pb2_grpc
 
-    with grpc.insecure_channel(f"127.0.0.1:{port}") as channel:
+    from learner.contract.client import channel as grpc_channel
+
+    with grpc_channel(f"127.0.0.1:{port}", ca if ca and Path(ca).exists() else "") as channel:
         try:
             reply = health_pb2_grpc.HealthStub(channel).Check(
                 health_pb2.HealthCheckRequest(), timeout=2
@@ -256,7 +270,7 @@ class Scenario:
         proc = self._popen(cmd)
         try:
             deadline = time.monotonic() + SERVER_READY
-            while not answers(cmd, port):
+            while not answers(cmd, port, tls_ca(cmd, self.cwd)):
                 ended = proc.poll()
                 assert ended is None, f"`{cmd}` ended {ended}:\n{proc.stdout.read()}"
                 assert time.monotonic() < deadline, f"`{cmd}` did not answer in {SERVER_READY} s"

@@ -326,6 +326,9 @@ class Job:
             except (ray.exceptions.RayError, TimeoutError) as err:
                 worker_stats[f"scene-{scene_id}"] = {"error": str(err)}
         status = ray.get(self.learner.shutdown.remote())
+        for name, stats in worker_stats.items():
+            if "error" in stats:  # the worker did not answer: what the learner knows of it
+                stats.update(unanswered_worker(stats["error"], status["workers"].get(name)))
         version, weights = ray.get(self.learner.actor_weights.remote())
         for handle in self.workers.values():
             ray.kill(handle, no_restart=True)
@@ -338,6 +341,15 @@ class Job:
             "version": version,
             "weights": weights,
         }
+
+
+def unanswered_worker(error: str, learned: dict[str, Any] | None) -> dict[str, Any]:
+    """The summary's entry of a worker whose last ``stop`` failed: ``state`` (``restarting``
+    when Ray was restarting its process, as a kill shortly before the end leaves it;
+    ``unreachable`` otherwise), and the learner's record of it (``episodes`` and ``steps``
+    received, ``restarts`` seen, ...; empty when it sent nothing)."""
+    state = "restarting" if "is restarting" in error or "RESTARTING" in error else "unreachable"
+    return {"state": state, "learner": dict(learned or {})}
 
 
 def _given_up(handle, err: ray.exceptions.ActorDiedError) -> tuple[bool, int]:

@@ -30,6 +30,7 @@ from ray.serve.handle import DeploymentHandle
 
 from learner.serve.front import ActFront
 from learner.serve.policies import Bundle, Catalog, PolicySet, read_bundle
+from learner.serve.tls import TlsPair, read_pair
 
 APP_NAME = "mpo-policies"
 DEFAULT_PORT = 50061
@@ -62,10 +63,11 @@ class Front:
         host: str,
         port: int,
         linger: float,
+        tls: TlsPair | None = None,
     ):
         self._policies = policies
         self._linger = linger
-        self.front = ActFront(Catalog(metadata), self._act, token, host, port).start()
+        self.front = ActFront(Catalog(metadata), self._act, token, host, port, tls=tls).start()
 
     def _act(self, pid: str, batch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self._policies.act.remote(pid, batch).result()
@@ -90,18 +92,27 @@ def application(
     autoscaling: dict[str, Any] | None = None,
     threads: int = 1,
     linger: float = 2.0,
+    tls: TlsPair | None = None,
 ):
     """The bound application; ``autoscaling`` (Serve's ``autoscaling_config``) wins
-    over ``replicas``."""
+    over ``replicas``; ``tls``: the front serves TLS with this pair."""
     scale = {"autoscaling_config": autoscaling} if autoscaling else {"num_replicas": replicas}
     policies = Policies.options(**scale).bind(bundle, threads)
-    return Front.bind(policies, bundle.metadata, token, host, port, linger)
+    return Front.bind(policies, bundle.metadata, token, host, port, linger, tls)
 
 
 def build(args: dict[str, Any]):
     """Serve's application builder: ``export_dir``, ``token_file`` (or the env var
-    ``MPO_SERVE_TOKEN``), ``host``, ``port``, ``replicas``, ``autoscaling_config``."""
+    ``MPO_SERVE_TOKEN``), ``host``, ``port``, ``replicas``, ``autoscaling_config``, and
+    ``tls_cert_file`` with ``tls_key_file`` for a TLS front."""
     folder = Path(args["export_dir"])
+    if bool(args.get("tls_cert_file")) != bool(args.get("tls_key_file")):
+        raise ValueError("mpo serve: TLS needs both tls_cert_file and tls_key_file")
+    tls = (
+        read_pair(Path(args["tls_cert_file"]), Path(args["tls_key_file"]))
+        if args.get("tls_cert_file")
+        else None
+    )
     if "token_file" in args:
         token = Path(args["token_file"]).read_text().strip()
     else:
@@ -114,6 +125,7 @@ def build(args: dict[str, Any]):
         replicas=int(args.get("replicas", 1)),
         autoscaling=args.get("autoscaling_config"),
         threads=int(args.get("threads", 1)),
+        tls=tls,
     )
 
 

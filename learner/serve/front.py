@@ -6,7 +6,8 @@ service asks), decoding and checking the observation (``Catalog``), then one cal
 ``backend(policy_id, batch) -> (action, dist)``: a Ray Serve deployment handle in
 ``mpo serve``, a ``PolicySet`` in the tests. Health is SERVING while the front
 answers and NOT_SERVING from the moment it starts draining; the health service needs
-no token (Kubernetes probes carry none).
+no token (Kubernetes probes carry none). Given a ``TlsPair`` (``learner.serve.tls``), the
+front serves TLS only: a plain-TCP client gets no answer.
 
 Status codes: UNAUTHENTICATED (missing or wrong token), INVALID_ARGUMENT (an
 observation that is not float32, of the wrong shape, with a NaN or infinity, or
@@ -31,6 +32,7 @@ from grpc_health.v1 import health, health_pb2, health_pb2_grpc
 from learner.contract.client import AUTH_HEADER
 from learner.contract.wire import WireError, from_tensor, to_tensor
 from learner.serve.policies import BadRequest, Catalog
+from learner.serve.tls import TlsPair
 from protos import serve_pb2 as spb
 from protos import serve_pb2_grpc
 
@@ -111,6 +113,7 @@ class ActFront:
         host: str = "127.0.0.1",
         port: int = 0,
         max_workers: int = 16,
+        tls: TlsPair | None = None,
     ):
         self.servicer = PolicyServicer(catalog, backend)
         self.health = health.HealthServicer()
@@ -121,7 +124,12 @@ class ActFront:
         )
         serve_pb2_grpc.add_PolicyServicer_to_server(self.servicer, self.server)
         health_pb2_grpc.add_HealthServicer_to_server(self.health, self.server)
-        self.port = self.server.add_insecure_port(f"{host}:{port}")
+        if tls is None:
+            self.port = self.server.add_insecure_port(f"{host}:{port}")
+        else:
+            creds = grpc.ssl_server_credentials([(tls.key, tls.cert)])
+            self.port = self.server.add_secure_port(f"{host}:{port}", creds)
+        self.tls = tls is not None
         if self.port == 0:
             raise OSError(f"mpo serve: cannot bind {host}:{port}")
         self._stopped = threading.Event()

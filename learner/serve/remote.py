@@ -13,8 +13,11 @@ from protos import serve_pb2_grpc
 
 
 class PolicyClient:
-    def __init__(self, address: str, token: str):
-        self.channel = channel(address)
+    """``tls_ca``: the PEM file of the certificate (or CA) to trust, for a front that serves
+    TLS (``mpo serve --tls-cert``, or the ``tls/cert.pem`` of ``--tls-self-signed``)."""
+
+    def __init__(self, address: str, token: str, tls_ca: str = ""):
+        self.channel = channel(address, str(tls_ca) if tls_ca else "")
         self.stub = serve_pb2_grpc.PolicyStub(self.channel)
         self.health = health_pb2_grpc.HealthStub(self.channel)
         self.metadata = ((AUTH_HEADER, f"Bearer {token}"),)

@@ -3,12 +3,16 @@
     mpo export RUN|CHECKPOINT --out DIR
     mpo serve EXPORT_DIR|RUN [--address ADDR] [--replicas N | --autoscale MIN:MAX]
               [--host H] [--port P] [--token-file F]
+              [--tls-cert CERT --tls-key KEY | --tls-self-signed]
 
 ``export`` writes one ONNX file per policy with its metadata (``learner.serve.export``)
 and the run's token (``DIR/token``, mode 0600). ``serve`` deploys them with Ray Serve
 (``learner.serve.app``) on an embedded local Ray, or on the cluster at ``--address``,
 and serves ``mpo.v1.Policy/Act`` and ``grpc.health.v1`` until SIGINT or SIGTERM; then
 it drains (health NOT_SERVING, calls in flight finished) and removes the application.
+With ``--tls-cert`` and ``--tls-key`` (PEM) the front serves TLS, as the learner's server
+does with ``runtime.tls_cert``; ``--tls-self-signed`` makes a pair at start for the
+loopback names and ``--host``, its certificate in ``DIR/tls/cert.pem`` for clients to trust.
 """
 
 from __future__ import annotations
@@ -60,6 +64,14 @@ def add_parsers(sub) -> None:
         help="with --autoscale: requests in flight per replica Serve aims at (2)",
     )
     sv.add_argument("--threads", type=positive_int, default=1, help="onnxruntime threads (1)")
+    sv.add_argument("--tls-cert", type=Path, help="PEM certificate: the front serves TLS")
+    sv.add_argument("--tls-key", type=Path, help="PEM private key of --tls-cert")
+    sv.add_argument(
+        "--tls-self-signed",
+        action="store_true",
+        help="TLS with a self-signed pair made at start (for loopback and --host); "
+        "clients trust DIR/tls/cert.pem",
+    )
     sv.add_argument(
         "--linger",
         type=positive_float,
@@ -117,10 +129,29 @@ def _autoscaling(args: argparse.Namespace) -> dict | None:
     }
 
 
+def _check_tls_flags(args: argparse.Namespace) -> None:
+    if args.tls_self_signed and (args.tls_cert or args.tls_key):
+        raise ConfigError("--tls-self-signed: not with --tls-cert / --tls-key")
+    if bool(args.tls_cert) != bool(args.tls_key):
+        raise ConfigError("--tls-cert: TLS needs both --tls-cert and --tls-key")
+
+
+def _tls(args: argparse.Namespace, folder: Path):
+    """The front's ``TlsPair`` and the certificate clients trust, or (None, None)."""
+    from learner.serve.tls import read_pair, write_self_signed
+
+    if args.tls_self_signed:
+        return write_self_signed(folder, args.host)
+    if args.tls_cert:
+        return read_pair(args.tls_cert, args.tls_key), args.tls_cert
+    return None, None
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from learner.serve.export import INDEX
     from learner.serve.policies import read_bundle
 
+    _check_tls_flags(args)
     folder = args.source
     if (folder / "config.yaml").exists() and not (folder / INDEX).exists():
         folder = folder / "export"
@@ -133,6 +164,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         raise ConfigError(f"--port: expected 0-65535, got {args.port}")
     autoscaling = _autoscaling(args)
+    tls, cert_path = _tls(args, folder)
     bundle = read_bundle(folder)
 
     import ray
@@ -154,11 +186,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
             autoscaling=autoscaling,
             threads=args.threads,
             linger=args.linger,
+            tls=tls,
         )
         port = serve_app.deploy(application)
         scale = f"autoscale {args.autoscale}" if autoscaling else f"{args.replicas} replica(s)"
+        scheme = f"TLS, certificate {cert_path}" if tls else "plain TCP"
         print(
-            f"serving {', '.join(bundle.models)} on {args.host}:{port} ({scale}; "
+            f"serving {', '.join(bundle.models)} on {args.host}:{port} ({scale}; {scheme}; "
             f"token: {token_file}); SIGINT or SIGTERM to stop",
             flush=True,
         )

@@ -126,3 +126,22 @@ def test_a_gymnasium_run_reports_returns_not_a_success_rate_of_0(tmp_path, capsy
         assert low <= r["return_mean"] <= high
         assert (mean, half) == (f"{r['return_mean']:.2f}", f"{(high - low) / 2:.2f}")
         assert r["return_mean"] >= 1.0  # +1 a step the pole stays up: at least one step
+
+
+def test_a_worker_that_does_not_answer_at_the_end_keeps_the_learners_record(tmp_path):
+    """A worker killed just before the end is restarting when the driver asks it to stop:
+    its summary entry says so and carries what the learner received from it."""
+    from learner.app.job import unanswered_worker
+
+    core = toy_core(tmp_path)
+    episodes = toy_episodes(core, 2)
+    assert core.ingest(episodes[0], "inc-a", 0) == "accepted"
+    assert core.ingest(episodes[1], "inc-b", 1) == "accepted"  # a new process: one restart
+    learned = core.status()["workers"][episodes[0].worker_id]
+    error = "The actor 4f2a... is restarting; the task will be retried"  # Ray's words, cut
+    entry = unanswered_worker(error, learned)
+    assert entry["state"] == "restarting"
+    assert entry["learner"]["episodes"] == 2 and entry["learner"]["restarts"] == 1
+    assert entry["learner"]["steps"] == sum(e.num_steps for e in episodes) > 0
+    gone = unanswered_worker("GetTimeoutError: Get timed out", None)
+    assert gone == {"state": "unreachable", "learner": {}}

@@ -73,6 +73,16 @@ def test_exported_run_acts_as_its_numpy_actors(run, tmp_path):
         (["export", "no-such-run", "--out", "x"], "no such run directory"),
         (["serve", "{tmp}"], "neither an export folder nor a run directory"),
         (["serve", "{run}", "--autoscale", "3:1", "--token-file", "{tmp}/none"], "token"),
+        (["serve", "{run}", "--tls-cert", "{tmp}/cert.pem"], "needs both --tls-cert and"),
+        (
+            ["serve", "{run}", "--tls-self-signed", "--tls-cert", "c", "--tls-key", "k"],
+            "--tls-self-signed: not with",
+        ),
+        (
+            ["serve", "{run}", "--tls-cert", "{tmp}/none.pem", "--tls-key", "{tmp}/none.key"],
+            "TLS: cannot read",
+        ),
+        (["serve", "{run}", "--tls-cert", "{run}/token", "--tls-key", "{run}/token"], "no PEM"),
     ],
 )
 def test_bad_arguments_end_with_one_line(run, tmp_path, capsys, argv, message):
@@ -90,10 +100,19 @@ def test_serve_config_builder_reads_the_export_and_the_token(run, tmp_path, monk
     args = {"export_dir": str(out), "port": 0, "autoscaling_config": {"max_replicas": 3}}
     app = build(args)
     front = app._bound_deployment
-    policies, metadata, token, host, port, _ = front.init_args
+    policies, metadata, token, host, port, _, tls = front.init_args
+    assert tls is None
     assert token == "from-env" and host == "0.0.0.0" and port == 0
     assert set(metadata) == {"attacker", "defender"}
     config = policies._bound_deployment._deployment_config
     assert config.autoscaling_config.max_replicas == 3
     with_file = build({**args, "token_file": str(out / "token")})
     assert with_file._bound_deployment.init_args[2] == (run / "token").read_text()
+    from learner.serve.tls import write_self_signed
+
+    pair, cert = write_self_signed(tmp_path, "127.0.0.1")
+    key = tmp_path / "tls" / "key.pem"
+    with_tls = build({**args, "tls_cert_file": str(cert), "tls_key_file": str(key)})
+    assert with_tls._bound_deployment.init_args[6] == pair
+    with pytest.raises(ValueError, match="needs both"):
+        build({**args, "tls_cert_file": str(cert)})
