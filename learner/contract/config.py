@@ -392,11 +392,6 @@ class TrainConfig:
             raise ConfigError(
                 "runtime.learner_ranks: the data-parallel update is PPO's (mpo, ippo); use 1"
             )
-        if self.runtime.learner_ranks > 1 and self.selector.borrowed_weight != "ratio":
-            raise ConfigError(
-                "runtime.learner_ranks: the data-parallel update trains the plain surrogate; "
-                f"selector.borrowed_weight {self.selector.borrowed_weight!r} needs 1"
-            )
         if self.runtime.learner_ranks > 1 and self.selector.mode != "borrow":
             raise ConfigError(
                 "runtime.learner_ranks: the data-parallel update has no self-imitation "

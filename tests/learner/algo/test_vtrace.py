@@ -163,13 +163,29 @@ def test_the_weight_multiplies_each_steps_surrogate_after_normalisation():
     assert abs(float(want) - float(-each.mean())) > 1e-3  # the weight made a difference
 
 
-def test_the_data_parallel_update_refuses_it():
-    with pytest.raises(ConfigError, match="borrowed_weight"):
-        TrainConfig.from_dict(
-            {"selector": {"borrowed_weight": "vtrace"}, "runtime": {"learner_ranks": 2}}
-        )
+def test_the_data_parallel_update_gets_the_weights():
+    """With learner ranks, the batches handed to the ranks carry V-trace's weights, and
+    each rank's shard carries its rows of them (``learner.service.ranks.cut``);
+    tests/learner/algo/test_ddp.py holds the weighted update to the single process's."""
+    from learner.service.ranks import cut
+
+    cfg = TrainConfig.from_dict(
+        {"selector": {"borrowed_weight": "vtrace"}, "runtime": {"learner_ranks": 2}}
+    )
+    assert cfg.runtime.learner_ranks == 2
     algo = _algo("vtrace")
-    algo.trainer = lambda batches, lr, ent_coef: pytest.fail("trained without the weight")
-    with pytest.raises(RuntimeError, match="vtrace"):
-        algo.update(_episodes())
+    handed = {}
+
+    def trainer(batches, lr, ent_coef):
+        handed.update(batches)
+        return {pid: {} for pid in batches}
+
+    algo.trainer = trainer
+    algo.update(_episodes())
+    weight = handed["p1"][WEIGHT]
+    assert float((weight < 1).sum()) > 0  # p1's borrowed steps, truncated
+    shards = cut(handed, 2)
+    n = int(weight.shape[0])
+    assert torch.equal(torch.cat([s["p1"][WEIGHT] for s in shards]), weight)
+    assert [int(s["p1"][WEIGHT].shape[0]) for s in shards] == [n // 2, n - n // 2]
     assert math.isfinite(_algo("vtrace").update(_episodes())["p1/losses/policy_loss"])
