@@ -15,7 +15,7 @@ from learner.algo.ppo import PPOAlgorithm
 from learner.algo.ppo_loss import LEARNER_LOGP, LOG_RHO, WEIGHT
 from learner.algo.vtrace import vtrace
 from learner.contract import columns as C
-from learner.contract.config import ConfigError, PPOConfig, SelectorConfig, TrainConfig
+from learner.contract.config import PPOConfig, SelectorConfig, TrainConfig
 from learner.contract.mapping import PolicySpec
 from tests.support.fixtures import episode, traj
 
