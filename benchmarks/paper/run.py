@@ -187,7 +187,7 @@ def with_wallclock(run: Run, runs: list[Run]) -> Run:
         r for r in runs if (r.method, r.seed, r.scenes) == (run.wallclock_of, run.seed, run.scenes)
     ]
     summary = json.loads((ref.path / "summary.json").read_text())
-    seconds = round(float(summary["counters"]["wall_seconds"]), 1)
+    seconds = round(float(summary["wall_seconds"]), 1)
     return dataclasses.replace(run, config={**run.config, "time_limit": seconds})
 
 

@@ -145,8 +145,8 @@ def test_a_wallclock_budget_is_the_time_of_its_methods_run_of_the_same_seed(tmp_
     def fake_train(r):
         r.path.mkdir(parents=True, exist_ok=True)
         wall = 100.0 + r.seed if r.method == "mpo" else 1.0
-        counters = {"counters": {"wall_seconds": wall}}
-        (r.path / "summary.json").write_text(json.dumps(counters))
+        # summary.json as mpo train writes it: the counters at its top level
+        (r.path / "summary.json").write_text(json.dumps({"env_steps": 1000, "wall_seconds": wall}))
         trained.append((r.label, r.config.get("time_limit")))
         return r, 0, wall
 
