@@ -319,16 +319,16 @@ class Job:
             for scene_id, h in self.workers.items()
             if f"scene-{scene_id}" not in self.failed
         }
-        worker_stats = {}
+        worker_stats, unanswered = {}, {}
         for scene_id, ref in sorted(refs.items()):
             try:
                 worker_stats[f"scene-{scene_id}"] = ray.get(ref, timeout=60)
             except (ray.exceptions.RayError, TimeoutError) as err:
-                worker_stats[f"scene-{scene_id}"] = {"error": str(err)}
+                unanswered[f"scene-{scene_id}"] = str(err)
         status = ray.get(self.learner.shutdown.remote())
-        for name, stats in worker_stats.items():
-            if "error" in stats:  # the worker did not answer: what the learner knows of it
-                stats.update(unanswered_worker(stats["error"], status["workers"].get(name)))
+        for name, error in unanswered.items():  # what the learner knows of each
+            worker_stats[name] = {"error": error}
+            worker_stats[name].update(unanswered_worker(error, status["workers"].get(name)))
         version, weights = ray.get(self.learner.actor_weights.remote())
         for handle in self.workers.values():
             ray.kill(handle, no_restart=True)
