@@ -196,7 +196,8 @@ class PPOAlgorithm:
         behaviour = torch.as_tensor(np.concatenate([t.logp for t in trajs]), device=dev)
         learner_logp, _ = self.actors[pid].log_prob(obs, actions)
         log_rho = learner_logp.sum(-1) - behaviour.sum(-1)
-        vtraced = sel.borrowed_weight == "vtrace"
+        # self-imitation's batch keeps its discounted returns (SIL's R), whatever the weight
+        vtraced = sel.borrowed_weight == "vtrace" and sel.mode == "borrow"
         log_rhos = np.split(log_rho.cpu().numpy(), np.cumsum([len(t) for t in trajs])[:-1])
         cobs, adv, ret, val, weight = [], [], [], [], []
         for item, traj, lr in zip(items, trajs, log_rhos, strict=True):

@@ -111,13 +111,14 @@ class SelectorConfig:
     # borrowed data is, as max_policy_lag bounds a policy's own episodes; not in the paper,
     # whose donors play at the same time (Sec. 4.3: "other policies at time t")
     max_donor_age: int = 0
-    # how a borrowed step enters the PPO batch. "ratio": as an own step would, its surrogate's
-    # ratio pi_theta / mu against the donor's log-probs mu and its targets from GAE (today's
-    # reading). "vtrace": IMPALA's V-trace (Espeholt et al. 2018, Sec. 4.1-4.2): its value
-    # target and advantage from V-trace with rho = min(rho_bar, pi / mu) and traces
-    # c = lambda min(c_bar, pi / mu), pi the learner at the update's start; its surrogate is
-    # on-policy style (ratio pi_theta / pi, clipped as PPO's) times rho as a fixed weight
-    borrowed_weight: str = "ratio"
+    # how a borrowed step enters the PPO batch. "vtrace" (the default): IMPALA's V-trace
+    # (Espeholt et al. 2018, Sec. 4.1-4.2): its value target and advantage from V-trace with
+    # rho = min(rho_bar, pi / mu) and traces c = lambda min(c_bar, pi / mu), pi the learner at
+    # the update's start; its surrogate is on-policy style (ratio pi_theta / pi, clipped as
+    # PPO's) times rho as a fixed weight. "ratio": as an own step would, its surrogate's ratio
+    # pi_theta / mu against the donor's log-probs mu and its targets from GAE (the default
+    # before 0.3.0; docs/results.md compares the two). No effect with mode "sil"
+    borrowed_weight: str = "vtrace"
     rho_bar: float = 1.0  # V-trace's truncation of the importance weights (IMPALA: 1)
     c_bar: float = 1.0  # V-trace's truncation of the traces (IMPALA: 1; <= rho_bar)
     # what the effective trajectories are for. "borrow": others' join the PPO batch (Sec. 4.3,
@@ -146,11 +147,6 @@ class SelectorConfig:
         _non_negative("selector.sil_coef", self.sil_coef)
         _non_negative("selector.sil_value_coef", self.sil_value_coef)
         _positive("selector.sil_epochs", self.sil_epochs)
-        if self.mode == "sil" and self.borrowed_weight != "ratio":
-            raise ConfigError(
-                "selector.borrowed_weight: weighs borrowed steps of the PPO batch; "
-                "mode 'sil' borrows none into it"
-            )
 
 
 @dataclass

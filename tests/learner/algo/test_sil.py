@@ -65,8 +65,11 @@ def _discounted(rewards, gamma=0.99):
     return out[::-1]
 
 
-def test_the_update_is_ppo_on_own_steps_then_the_written_out_self_imitation():
-    sel = SelectorConfig(mode="sil", sil_coef=0.7, sil_value_coef=0.05, sil_epochs=2)
+@pytest.mark.parametrize("weight", ["vtrace", "ratio"])  # no effect: SIL's R either way
+def test_the_update_is_ppo_on_own_steps_then_the_written_out_self_imitation(weight):
+    sel = SelectorConfig(
+        mode="sil", sil_coef=0.7, sil_value_coef=0.05, sil_epochs=2, borrowed_weight=weight
+    )
     algo = _algo(sel)
     stats = algo.update(_episodes())
     # p1: PPO on its own 8 steps; self-imitation on its won walk and p0's two (12 steps)
@@ -140,7 +143,6 @@ def test_a_policy_without_effective_trajectories_has_no_self_imitation_steps():
         ({"selector": {"mode": "imitate"}}, "selector.mode"),
         ({"selector": {"sil_coef": -1.0}}, "selector.sil_coef"),
         ({"selector": {"sil_epochs": 0}}, "selector.sil_epochs"),
-        ({"selector": {"mode": "sil", "borrowed_weight": "vtrace"}}, "borrowed_weight"),
         ({"selector": {"mode": "sil"}, "runtime": {"learner_ranks": 2}}, "learner_ranks"),
     ],
 )

@@ -9,7 +9,9 @@ from learner.contract.config import ConfigError, SelectorConfig, TrainConfig
 def test_the_defaults_are_the_documented_selector():
     cfg = SelectorConfig()
     assert (cfg.donors, cfg.max_donor_age) == ("all", 0)
-    assert (cfg.borrowed_weight, cfg.rho_bar, cfg.c_bar) == ("ratio", 1.0, 1.0)
+    # V-trace's truncated weights for borrowed steps, IMPALA's bars (docs/results.md: the
+    # default-budget study that chose it over the plain ratio against the donor)
+    assert (cfg.borrowed_weight, cfg.rho_bar, cfg.c_bar) == ("vtrace", 1.0, 1.0)
 
 
 @pytest.mark.parametrize(
