@@ -183,33 +183,23 @@ def with_wallclock(run: Run, runs: list[Run]) -> Run:
     read from that run's summary; ``run`` as it is when it follows none."""
     if run.wallclock_of is None:
         return run
-    (ref,) = [
+    ref = [
         r for r in runs if (r.method, r.seed, r.scenes) == (run.wallclock_of, run.seed, run.scenes)
     ]
-    summary = json.loads((ref.path / "summary.json").read_text())
+    if not ref or not ref[0].done:
+        raise SystemExit(f"train: {run.label} waits for its wallclock_of run")
+    summary = json.loads((ref[0].path / "summary.json").read_text())
     seconds = round(float(summary["wall_seconds"]), 1)
     return dataclasses.replace(run, config={**run.config, "time_limit": seconds})
 
 
 def stage_train(runs: list[Run], jobs: int, everything: list[Run] | None = None) -> None:
-    everything = everything or runs
-    check_settings([r for r in runs if r.wallclock_of is None])
+    check_settings([r for r in runs if r.wallclock_of is None])  # done ones too
     todo = [r for r in runs if not r.done]
     print(f"train: {len(runs) - len(todo)} of {len(runs)} runs done, {len(todo)} to go")
     # first the runs whose budget is env steps, then those timed by one of them
     for wave in ([r for r in todo if r.wallclock_of is None], [r for r in todo if r.wallclock_of]):
-        missing = [
-            r.label
-            for r in wave
-            if r.wallclock_of
-            and not any(
-                (o.method, o.seed, o.scenes) == (r.wallclock_of, r.seed, r.scenes) and o.done
-                for o in everything
-            )
-        ]
-        if missing:
-            raise SystemExit(f"train: {', '.join(missing)} wait for their wallclock_of runs")
-        wave = [with_wallclock(r, everything) for r in wave]
+        wave = [with_wallclock(r, everything or runs) for r in wave]
         check_settings(wave)
         with ThreadPoolExecutor(max_workers=jobs) as pool:
             for run, rc, seconds in pool.map(train_one, wave):

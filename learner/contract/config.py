@@ -117,7 +117,7 @@ class SelectorConfig:
     # the update's start; its surrogate is on-policy style (ratio pi_theta / pi, clipped as
     # PPO's) times rho as a fixed weight. "ratio": as an own step would, its surrogate's ratio
     # pi_theta / mu against the donor's log-probs mu and its targets from GAE (the default
-    # before 0.3.0; docs/results.md compares the two). No effect with mode "sil"
+    # until 2026-12-23; docs/results.md compares the two). No effect with mode "sil"
     borrowed_weight: str = "vtrace"
     rho_bar: float = 1.0  # V-trace's truncation of the importance weights (IMPALA: 1)
     c_bar: float = 1.0  # V-trace's truncation of the traces (IMPALA: 1; <= rho_bar)

@@ -138,7 +138,7 @@ def test_a_wallclock_budget_is_the_time_of_its_methods_run_of_the_same_seed(tmp_
     runs = run.plan(exp, 1.0, tmp_path)
     maddpg = [r for r in runs if r.method == "maddpg"]
     assert [r.config["steps"] for r in maddpg] == [50_000_000, 50_000_000]
-    with pytest.raises(SystemExit, match="wait for their wallclock_of runs"):
+    with pytest.raises(SystemExit, match="waits for its wallclock_of run"):
         run.stage_train(maddpg, 1, runs)  # the MPO runs are not trained yet
     trained = []
 
