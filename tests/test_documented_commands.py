@@ -1,15 +1,15 @@
 """Every command of the README and the guides, run as a user would run it, with tiny budgets.
 
-Each page is one scenario in a fresh working directory: the files its code blocks name
-(```` ```python title="chase.py" ````) are written first, then every line of its ```` ```bash ````
-blocks runs in order, in ``bash``, with the project's ``.venv/bin`` first on the ``PATH``.
-What changes from the page is only the budget: ``mpo train`` gets ``--steps 3000`` (in
-the background: a time limit) and a few evaluation episodes, ``mpo eval`` and ``mpo
-crossplay`` a few episodes, the paper's experiments three thousandths of their budget
-(``BUDGET`` below) on their first seed. A line ending in ``&`` runs in the background, as in a
-shell, and the lines after it are retried until they succeed (a user waits for the
-learner to come up). A server (``mpo serve``, ``tensorboard``) is started, must answer
-its health check, and is stopped again.
+Each page is one scenario in a fresh working directory (two pages run at once): the files
+its code blocks name (```` ```python title="chase.py" ````) are written first, then every
+line of its ```` ```bash ```` blocks runs in order, in ``bash``, with the project's
+``.venv/bin`` first on the ``PATH``. What changes from the page is only the budget: ``mpo
+train`` gets ``--steps 3000`` (in the background: a time limit) and a few evaluation
+episodes, ``mpo eval`` and ``mpo crossplay`` a few episodes, the paper's experiments three
+thousandths of their budget (``BUDGET`` below) on their first seed. A line ending in ``&``
+runs in the background, as in a shell, and the lines after it are retried until they succeed
+(a user waits for the learner to come up). A server (``mpo serve``, ``tensorboard``) is
+started, must answer its health check, and is stopped again.
 
 A command that needs what a test machine does not have (a Kubernetes cluster, a cloud
 account, a Docker daemon, a GPU, a Ray cluster of its own) is not run; ``NOT_RUN`` names
@@ -27,6 +27,7 @@ import socket
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -74,6 +75,19 @@ RUN_CONTROL = r"^(mpo (status|scale|checkpoint)|curl)\b"
 TRAIN_STEPS, EVAL_EPISODES, BUDGET = 3000, 8, 0.003
 BACKGROUND_TRAIN_LIMIT = 40  # seconds: a run in the background lives this long at most
 COMMAND_TIMEOUT, RETRY_FOR, SERVER_READY = 300, 120, 120
+PAGE_JOBS = 2  # pages run at once
+PAGE_TIMEOUT = 1800  # seconds a page may take, waiting for the pages before it included
+# each page's seconds alone on a 2-core machine (pytest --durations, 2026-12-23): the pool
+# starts the longest first
+PAGE_SECONDS = {
+    "docs/guides/training.md": 345,
+    "docs/guides/evaluating.md": 254,
+    "docs/guides/serving.md": 214,
+    "README.md": 158,
+    "docs/guides/monitoring.md": 129,
+    "docs/getting-started.md": 64,
+    "docs/guides/own-env.md": 60,
+}
 
 
 @dataclass
@@ -87,6 +101,7 @@ class Block:
 @dataclass
 class Tally:
     ran: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)  # ran command -> its wall-clock
     by_ci: list[str] = field(default_factory=list)
     not_run: dict[str, list[str]] = field(default_factory=dict)
 
@@ -322,14 +337,14 @@ def test_the_readme_second_command_is_what_ci_runs():
     assert "bash deploy/setup.sh" in ci
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("page", PAGES)
-def test_every_command_of_the_page_runs(page, tmp_path):
-    scenario = Scenario(tmp_path)
+def run_page(page: str, cwd: Path) -> int:
+    """Every command of ``page`` in the working directory ``cwd``, in order; how many ran.
+    Raises the first command's failure."""
+    scenario = Scenario(cwd)
     page_blocks = blocks(ROOT / page)
     for block in page_blocks:
         if block.title:
-            (tmp_path / block.title).write_text(block.text + "\n")
+            (cwd / block.title).write_text(block.text + "\n")
     ran = 0
     try:
         for block in page_blocks:
@@ -351,14 +366,47 @@ def test_every_command_of_the_page_runs(page, tmp_path):
                 if kind == "not_run":
                     TALLY.not_run.setdefault(what, []).append(f"{page}: {cmd}")
                     continue
+                started = time.monotonic()
                 scenario.run(what)
                 TALLY.ran.append(f"{page}: {what}")
+                TALLY.seconds[TALLY.ran[-1]] = time.monotonic() - started
                 ran += 1
+        started = time.monotonic()
         scenario.finish()
+        if scenario.background:
+            TALLY.seconds[f"{page}: (the background runs' end)"] = time.monotonic() - started
     finally:
         for _, proc in scenario.background:
             stop(proc)
-    print(f"\n{page}: {ran} commands run")
+    return ran
+
+
+@pytest.fixture(scope="module")
+def pages_running(request, tmp_path_factory):
+    """The selected pages started at once, ``PAGE_JOBS`` at a time, longest first (each in
+    a working directory of its own, so they share nothing but the machine): much of a
+    page's time is waiting for processes to come up, which two pages overlap."""
+    selected = {
+        item.callspec.params["page"]
+        for item in request.session.items
+        if getattr(item, "originalname", "") == "test_every_command_of_the_page_runs"
+    }
+    order = sorted(selected, key=lambda p: -PAGE_SECONDS.get(p, 0))
+    pool = ThreadPoolExecutor(max_workers=PAGE_JOBS, thread_name_prefix="page")
+    futures = {
+        page: pool.submit(run_page, page, tmp_path_factory.mktemp(Path(page).stem))
+        for page in order
+    }
+    yield futures
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", PAGES)
+def test_every_command_of_the_page_runs(page, pages_running):
+    started = time.monotonic()
+    ran = pages_running[page].result(timeout=PAGE_TIMEOUT)
+    print(f"\n{page}: {ran} commands run (waited {time.monotonic() - started:.0f} s here)")
 
 
 def test_the_classifier_runs_what_a_user_types_and_names_why_not():
@@ -379,4 +427,8 @@ def documented_commands_summary() -> list[str]:
     lines = [f"documented commands: {len(TALLY.ran)} run, {len(TALLY.by_ci)} run by .ci/run"]
     for reason, cmds in TALLY.not_run.items():
         lines.append(f"  not run ({reason}): {len(cmds)}")
+    slowest = sorted(TALLY.seconds.items(), key=lambda kv: -kv[1])[:10]
+    if slowest:
+        lines.append("  slowest commands (s):")
+        lines += [f"    {s:6.1f}  {cmd[:110]}" for cmd, s in slowest]
     return lines
