@@ -51,3 +51,7 @@ class SceneWorkerActor:
         self.client.stop()
         self._thread.join(timeout)
         return self.stats()
+
+    def retarget(self, address: str) -> None:
+        """The learner was restarted at ``address``: talk to it from now on."""
+        self.client.retarget(address)

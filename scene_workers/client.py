@@ -89,6 +89,11 @@ class SceneClient:
             env, mapping, scene_id, seed, worker_id=self.worker_id, **runner_kwargs
         )
         self.client = LearnerClient(address, token, tls_ca)
+        self._token, self._tls_ca = token, tls_ca
+        # bumped by retarget(): the episodes of an older learner are dropped, and the scene
+        # takes its episode numbering from the new one before it plays again
+        self._generation = 0
+        self._have = -1  # the newest weights version the weights stream has
         self.seating = seating  # the league's seats (weights' plan) -> run_episode's kwargs
         self.plan: list[dict[str, str]] = []
         self.snapshots: dict[str, Any] = {}  # league snapshots the plan names, by player id
@@ -129,37 +134,41 @@ class SceneClient:
             "pauses": 0,
             "credit_waits": 0,  # episodes that waited for the learner's promise of room
             "credit_wait_seconds": 0.0,
+            "retargets": 0,  # learners this scene was moved to (a restarted learner)
+            "dropped_at_retarget": 0,  # episodes of the old learner never sent to the new one
         }
 
     # -- threads --------------------------------------------------------------
     def _weights_loop(self) -> None:
-        backoff, have = Backoff(), -1
+        backoff = Backoff()
         while not self.stop_event.is_set():
             try:
+                with self._lock:
+                    generation, have = self._generation, self._have
                 stream = self.client.weights(self.worker_id, have, self.credits)
                 for msg in stream:
-                    backoff.reset()
-                    if msg.HasField("credit"):
-                        with self._lock:
+                    with self._lock:
+                        if generation != self._generation:  # an old learner's stream
+                            stream.cancel()
+                            break
+                        backoff.reset()
+                        if msg.HasField("credit"):
                             self._credit_until = msg.credit.until
                             self._version_seen.notify_all()
-                        if not msg.actors:
-                            continue  # a credit notice
-                    if msg.buffer_full:
-                        # (no credits) the buffer is full: an episode pushed before the next
-                        # version would be refused as overflow, so the scene pauses until it
-                        with self._lock:
+                            if not msg.actors:
+                                continue  # a credit notice
+                        if msg.buffer_full:
+                            # (no credits) the buffer is full: an episode pushed before the
+                            # next version would be refused as overflow, so the scene pauses
                             self._paused_at = msg.version
-                        self.stats["pauses"] += 1
-                        continue
-                    with self._lock:
+                            self.stats["pauses"] += 1
+                            continue
                         self._pending = msg
-                    have = msg.version
-                    with self._lock:
+                        self._have = msg.version
                         self._latest_version = msg.version
                         self._version_seen.notify_all()
+                        self._have_weights.set()
                     self.stats["weights_versions"] += 1
-                    self._have_weights.set()
                     if msg.done:
                         self.done.set()
                         return
@@ -292,11 +301,13 @@ class SceneClient:
         """Before an episode: with credits, wait until the learner promised room for it
         (counted); without, wait while a ``buffer_full`` notice pauses the scene."""
         with self._lock:
+            generation = self._generation  # a retarget() ends the wait: the caller sees it
             if self._credit_until is None:
                 while (
                     self._paused_at is not None
                     and self._latest_version <= self._paused_at
                     and not self._stopping_or_done()
+                    and generation == self._generation
                 ):
                     self._version_seen.wait(0.1)
                 self._paused_at = None
@@ -304,7 +315,11 @@ class SceneClient:
             if self._credit_until > self.runner.episode_index:
                 return
             since = time.monotonic()
-            while self._credit_until <= self.runner.episode_index and not self._stopping_or_done():
+            while (
+                self._credit_until <= self.runner.episode_index
+                and not self._stopping_or_done()
+                and generation == self._generation
+            ):
                 self._version_seen.wait(0.1)
             self.stats["credit_waits"] += 1
             self.stats["credit_wait_seconds"] += time.monotonic() - since
@@ -329,12 +344,30 @@ class SceneClient:
             log.warning("%s: league seats %s: %s", self.worker_id, seats, err)
             return {}
 
+    def _wait_serving(self) -> bool:
+        """``LearnerClient.wait_serving`` of the learner this scene talks to; a
+        ``retarget()`` meanwhile (a restarted learner) starts the wait again on the new one."""
+        while True:
+            generation, client = self._generation, self.client
+
+            def moved(generation: int = generation) -> bool:
+                return self._generation != generation
+
+            try:
+                if client.wait_serving(self.connect_timeout, lambda: self._stopping() or moved()):
+                    return True
+            except ValueError:  # its channel was closed by retarget()
+                if not moved():
+                    raise
+            if not moved():
+                return False
+
     def run(self) -> dict[str, Any]:
         """Play and push episodes until the learner says the run is done, or ``stop()``.
         First wait (``connect_timeout``) for the learner's health service to say SERVING:
         ``LearnerUnavailable`` if it does not; NOT_SERVING (its run is over) or a stop
         meanwhile: play nothing."""
-        if not self.client.wait_serving(self.connect_timeout, self._stopping):
+        if not self._wait_serving():
             if not self._stopping():  # NOT_SERVING: the learner's run is over
                 log.info("%s: the learner is not serving (its run is over)", self.worker_id)
                 self.done.set()
@@ -350,16 +383,23 @@ class SceneClient:
         while not self._have_weights.wait(0.2):
             if self.stop_event.is_set():
                 break
+        synced = 0  # the generation (learner) whose numbering the scene follows
         try:
             while not (self.done.is_set() or self.stop_event.is_set() or self.finish.is_set()):
+                synced = self._follow_retarget(synced)
                 self._wait_for_room()
                 if self._stopping_or_done():
                     break
+                if self._generation != synced:
+                    continue
                 self._apply_weights()
                 index = self.runner.episode_index
                 ep = self.runner.run_episode(**self._episode_kwargs())
                 self.stats["episodes"] += 1
                 self.stats["env_steps"] += ep.num_steps
+                if self._generation != synced:  # played for a learner that is gone
+                    self.stats["dropped_at_retarget"] += 1
+                    continue
                 self._put(encode_episode(ep, self.incarnation, index, packed=True))
         finally:
             with self._lock:
@@ -370,6 +410,44 @@ class SceneClient:
             threads[0].join(timeout=2)
             self.client.close()
         return dict(self.stats)
+
+    def retarget(self, address: str) -> None:
+        """Talk to the learner at ``address`` from now on: a restarted learner, resumed from
+        its last checkpoint. What this scene holds for the old one (queued, unacknowledged,
+        and the episode in play, whose weights the new learner may never have had) is
+        dropped and counted (``dropped_at_retarget``); the scene waits for the new
+        learner's weights and takes its episode numbering from it before it plays again."""
+        old = self.client
+        with self._lock:
+            self.client = LearnerClient(address, self._token, self._tls_ca)
+            self._generation += 1
+            self._have, self._latest_version, self._paused_at = -1, -1, None
+            self._pending = None  # the old learner's newest weights, not applied yet
+            if self._credit_until is not None:
+                self._credit_until = -1  # no promise until the new learner makes one
+            self.stats["dropped_at_retarget"] += len(self._outbox) + len(self._unacked)
+            self._outbox.clear()
+            self._unacked.clear()
+            self._attempt += 1  # the reader of a call to the old learner takes nothing more
+            self._have_weights.clear()
+            self._outbox_changed.notify_all()
+            self._version_seen.notify_all()
+        self.stats["retargets"] += 1
+        old.close()  # its calls end (CANCELLED) and are made again to the new learner
+
+    def _follow_retarget(self, synced: int) -> int:
+        """After ``retarget()``: wait for the new learner's weights, and number the next
+        episode as the new learner expects (its checkpoint's count of this worker's
+        episodes); the generation now followed."""
+        while True:
+            generation = self._generation
+            if generation == synced:
+                return synced
+            while not self._have_weights.wait(0.2):
+                if self._stopping_or_done():
+                    return generation
+            self.runner.episode_index = self._start_index()
+            synced = generation
 
     def stop(self) -> None:
         """Finish the current episode, push it and everything queued, then return."""

@@ -65,28 +65,10 @@ class Job:
         rt = cfg.runtime
         if rt.learner_gpus > 0 and device == "cpu":
             device = "cuda"
-        options: dict[str, Any] = {
-            "name": "learner",
-            "num_cpus": 0,
-            "num_gpus": rt.learner_gpus,
-            "max_concurrency": 8,
-        }
-        if "learner" in (ray.cluster_resources() or {}):
-            options["resources"] = {"learner": 0.001}
-        self.learner = (
-            ray.remote(LearnerActor)
-            .options(**options)
-            .remote(
-                cfg.to_dict(),
-                str(out.resolve()),
-                self.token,
-                resume,
-                device,
-                operator_token=self.operator_token,
-            )
-        )
-        self.address = ray.get(self.learner.address.remote())
-        atomic_write_bytes(out / ADDRESS_FILE, self.address.encode())
+        self.device = device
+        self.learner_restarts: list[dict[str, Any]] = []  # the driver's restarts of it
+        self._last_status: dict[str, Any] | None = None  # the learner's, at the last poll
+        self._start_learner(resume)
         self.workers: dict[int, Any] = {}
         self.removed: dict[str, dict[str, Any] | None] = {}  # stats of workers scaled away
         self.failed: dict[str, dict[str, Any]] = {}  # workers Ray gave up on: error, restarts
@@ -104,6 +86,68 @@ class Job:
                 rt.autoscale_min, rt.autoscale_max, rt.scene_cpus, rt.autoscale_interval
             )
         self.scale(cfg.scenes)
+
+    def _start_learner(self, resume: bool, name: str = "learner") -> None:
+        """The learner actor (``resume``: from the run's last checkpoint); its address in
+        the run directory, for ``mpo status`` and the scenes outside Ray."""
+        rt = self.cfg.runtime
+        options: dict[str, Any] = {
+            "name": name,
+            "num_cpus": 0,
+            "num_gpus": rt.learner_gpus,
+            "max_concurrency": 8,
+        }
+        if "learner" in (ray.cluster_resources() or {}):
+            options["resources"] = {"learner": 0.001}
+        self.learner = (
+            ray.remote(LearnerActor)
+            .options(**options)
+            .remote(
+                self.cfg.to_dict(),
+                str(self.out.resolve()),
+                self.token,
+                resume,
+                self.device,
+                operator_token=self.operator_token,
+            )
+        )
+        self.address = ray.get(self.learner.address.remote())
+        atomic_write_bytes(self.out / ADDRESS_FILE, self.address.encode())
+
+    def restart_learner(self, err: Exception) -> dict[str, Any]:
+        """The learner actor died (its process or its node): start a new one from the last
+        checkpoint (from the start when none was written yet), move every scene worker to
+        it, and record what was lost: the env steps trained since that checkpoint, and the
+        episodes received since (both from the driver's last poll of the dead learner,
+        so at least these)."""
+        started = time.monotonic()
+        before = self._last_status or {}
+        resume = RunDir(self.out, tensorboard=False).latest_checkpoint() is not None
+        # Ray keeps a dead actor's name a while: the restarted ones are learner-1, -2, ...
+        self._start_learner(resume, name=f"learner-{len(self.learner_restarts) + 1}")
+        s = ray.get(self.learner.status.remote())
+        for scene_id, handle in self.workers.items():
+            if f"scene-{scene_id}" not in self.failed:
+                handle.retarget.remote(self.address)
+        self._placed, self._pings = {}, {}
+        self._placing = {f"scene-{i}": h.where.remote() for i, h in self.workers.items()}
+        ray.get(self.learner.set_target_scenes.remote(len(self.workers)))
+        for name, record in self.failed.items():
+            ray.get(self.learner.worker_failed.remote(name, **record))
+        record = {
+            "error": _death_reason(err)
+            if isinstance(err, ray.exceptions.ActorDiedError)
+            else str(err),
+            "seconds": time.monotonic() - started,  # from the driver seeing it to the new one up
+            "from_checkpoint": resume,
+            "version_before": before.get("version"),
+            "version_after": s["version"],
+            "env_steps_lost": max(before.get("trained_env_steps", 0) - s["trained_env_steps"], 0),
+            "episodes_lost": max(before.get("episodes_received", 0) - s["episodes_received"], 0),
+        }
+        self.learner_restarts.append(record)
+        self._last_status = s
+        return record
 
     def start_worker(self, scene_id: int):
         rt = self.cfg.runtime
@@ -206,6 +250,8 @@ class Job:
             try:
                 stats = ray.get(ref) if ref is not None else None
                 if stats is not None and self._moved(name, stats):
+                    if self.learner_restarts:  # Ray gave its new process the first address
+                        handle.retarget.remote(self.address)
                     ray.get(self._place(name, stats))  # mpo status shows the new process
             except ray.exceptions.ActorDiedError as err:
                 dead, restarts = _given_up(handle, err)
@@ -226,23 +272,55 @@ class Job:
             raise self._learner_died(err) from None
 
     def _learner_died(self, err: Exception) -> RuntimeError:
+        restarts = len(self.learner_restarts)
+        bound = self.cfg.runtime.learner_max_restarts
+        after = f" again, after {restarts} restart(s) (runtime.learner_max_restarts: {bound})"
         return RuntimeError(
-            f"the learner died; continue the run with: mpo train --resume {self.out}\n{err}"
+            f"the learner died{after if restarts else ''}; continue the run with: "
+            f"mpo train --resume {self.out}\n{err}"
         )
 
     def wait(self, progress: bool = True) -> dict[str, Any]:
-        try:
-            return self._wait(progress)
-        except ray.exceptions.ActorDiedError as err:  # from a call to the learner other than
-            if err.actor_id != self.learner._actor_id.hex():  # status(): the same advice
-                raise
-            raise self._learner_died(err) from None
+        """Drive the run to its end. A learner that dies is restarted from its last
+        checkpoint, up to ``runtime.learner_max_restarts`` times (``restart_learner``);
+        then the run ends with the advice to resume it."""
+        while True:
+            try:
+                return self._wait(progress)
+            except ray.exceptions.ActorDiedError as err:  # from any call to the learner
+                if err.actor_id != self.learner._actor_id.hex():
+                    raise
+                if len(self.learner_restarts) >= self.cfg.runtime.learner_max_restarts:
+                    raise self._learner_died(err) from None
+                record = self.restart_learner(err)
+                print(
+                    f"the learner died ({record['error'][:120]}); restarted in "
+                    f"{record['seconds']:.1f} s from "
+                    + (
+                        f"its checkpoint of version {record['version_after']}"
+                        if record["from_checkpoint"]
+                        else "the start (no checkpoint yet)"
+                    )
+                    + f", {record['env_steps_lost']} env steps lost"
+                    f" ({len(self.learner_restarts)} of {self.cfg.runtime.learner_max_restarts})",
+                    flush=True,
+                )
+
+    def _poll(self) -> dict[str, Any]:
+        """The learner's status, kept as the last one seen (what a restart measures its
+        loss against); a learner whose node does not answer for a moment is asked again."""
+        while True:
+            try:
+                self._last_status = ray.get(self.learner.status.remote())
+                return self._last_status
+            except ray.exceptions.ActorUnavailableError:
+                time.sleep(self.cfg.runtime.status_interval)
 
     def _wait(self, progress: bool) -> dict[str, Any]:
         bar = progress_bar(self.cfg.steps, enabled=progress)
         try:
             while True:
-                s = self.status()
+                s = self._poll()
                 bar.update(min(s["trained_env_steps"], self.cfg.steps) - bar.n)
                 row = {"updates": s["version"], "charts/SPS": s["steps_per_second"]}
                 for pid, value in s["policy_return"].items():

@@ -264,6 +264,9 @@ class RuntimeConfig:
     learner_ranks: int = 1
     scene_cpus: float = 1.0  # CPUs reserved per scene worker actor
     worker_max_restarts: int = 10  # Ray restarts of a crashed scene worker before giving up
+    # the driver's restarts of a learner that died (its process or its node), each from the
+    # last checkpoint; one more death ends the run with the advice to resume it
+    learner_max_restarts: int = 3
     ingest_only: bool = False  # benchmark mode: accept and count episodes, never train
     status_interval: float = 0.5  # seconds between the driver's status polls
     # --autoscale MIN:MAX: scene workers follow the cluster's free CPUs (learner/autoscale.py)
@@ -293,6 +296,7 @@ class RuntimeConfig:
             )
         _non_negative("runtime.scene_cpus", self.scene_cpus)
         _non_negative("runtime.worker_max_restarts", self.worker_max_restarts)
+        _non_negative("runtime.learner_max_restarts", self.learner_max_restarts)
         _positive("runtime.status_interval", self.status_interval)
         if (self.autoscale_min or self.autoscale_max) and not (
             1 <= self.autoscale_min <= self.autoscale_max

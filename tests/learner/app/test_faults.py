@@ -196,9 +196,76 @@ def _address(run: Path) -> str | None:
     return path.read_text().strip() if path.exists() else None
 
 
+def test_killed_learner_is_restarted_by_the_driver(ray_session, tmp_path):
+    """SIGKILL the learner twice: each time the driver starts a new one from the last
+    checkpoint, moves the scene workers to it, and the run reaches its budget with no
+    command typed; each restart loses at most one checkpoint interval of env steps."""
+    budget, per_round, every = 16_000, 400, 3
+    cfg = toy_cfg(
+        steps=budget,
+        steps_per_round=per_round,
+        checkpoint_every=every,
+        runtime={"buffer_rounds": 2.0, "learner_max_restarts": 2},
+    )
+    out = tmp_path / "run"
+    job = Job(cfg, out, resume=False)
+    kills, errors = [], []
+
+    def killer():
+        try:
+            for at in (0.3, 0.6):  # fractions of the budget: the second after the restart
+                _until(
+                    lambda at=at: (
+                        (job._last_status or {}).get("trained_env_steps", 0) >= at * budget
+                        and len(job.learner_restarts) == len(kills)
+                    ),
+                    180,
+                    f"{at:.0%} of the budget",
+                    every=0.05,
+                )
+                pid = ray.get(job.learner.pid.remote(), timeout=30)
+                os.kill(pid, signal.SIGKILL)  # the LearnerActor process of our own Ray
+                kills.append(pid)
+
+        except BaseException as err:  # noqa: BLE001 (seen by the test below)
+            errors.append(err)
+
+    thread = threading.Thread(target=killer, daemon=True)
+    thread.start()
+    try:
+        final = job.wait(progress=False)
+    finally:
+        thread.join(timeout=60)
+        end = job.shutdown()
+    assert not errors, errors
+    status = end["status"]
+    print(f"learner restarts: {job.learner_restarts}")
+    assert len(kills) == len(job.learner_restarts) == 2 and kills[0] != kills[1]
+    for record in job.learner_restarts:
+        assert record["from_checkpoint"] and record["seconds"] < 60, record
+        assert record["version_after"] <= record["version_before"], record
+        # at most the updates of one checkpoint interval are lost (all of it when the kill
+        # came between an update and its checkpoint), each of at most the buffer's room
+        # (buffer_rounds x steps_per_round env steps, and one episode of 8 over a promise)
+        assert record["version_before"] - record["version_after"] <= every, record
+        assert record["env_steps_lost"] <= every * (2 * per_round + 8), record
+    assert final["done"] and status["trained_env_steps"] >= budget
+    assert counts_add_up(status)
+    for name, stats in end["workers"].items():
+        assert stats["retargets"] == 2 and stats["error"] is None, (name, stats)
+    # the run directory's address is the last learner's
+    assert (out / "learner_address").read_text().strip() == job.address
+
+
 def test_learner_killed_resumes_from_its_checkpoint(tmp_path):
     run = tmp_path / "run"
-    cfg = toy_cfg(steps=10**7, steps_per_round=400, runtime={"buffer_rounds": 2.0})
+    # no restart by the driver (runtime.learner_max_restarts 0): the run ends and says how
+    # to resume it
+    cfg = toy_cfg(
+        steps=10**7,
+        steps_per_round=400,
+        runtime={"buffer_rounds": 2.0, "learner_max_restarts": 0},
+    )
     config = tmp_path / "config.yaml"
     config.write_text(yaml.safe_dump(cfg.to_dict()))
     first = _mpo("train", "--config", str(config), "--out", str(run))
