@@ -62,9 +62,9 @@ def launch(
         "workers": end["workers"],
         "failed_workers": s["failed_workers"],  # given up on after their restarts: the error
         "removed": s["removed"],  # per worker scaled away: its last episode finished or abandoned
-        "placement": s["placement"],
+        "placement": s["placement"],  # the node, host and pid of the learner and each worker
         # the learner restarted from its checkpoint by the driver: why, how long, what was lost
-        "learner_restarts": job.learner_restarts,  # the node, host and pid of the learner and each worker
+        "learner_restarts": job.learner_restarts,
         # flow control: the credit ledger, and the env steps played in vain
         "flow_control": {
             **s["credits"],
