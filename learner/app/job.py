@@ -450,6 +450,10 @@ def _death_reason(err: ray.exceptions.ActorDiedError) -> str:
     if err.actor_init_failed:
         return lines[-1] if lines else "its constructor raised"
     text = " ".join(lines)
+    if "its node has died" in text:  # "... its node has died. Node Id: <hex>"
+        rest = text.split("its node has died.", 1)[1].strip()
+        node = rest.split()[2].rstrip(".") if rest.startswith("Node Id:") else ""
+        return f"its node died ({node})" if node else "its node died"
     if "Worker exit detail:" in text:
         text = text.split("Worker exit detail:", 1)[1].split(" Some common causes", 1)[0]
     return text.strip()[:300]

@@ -4,6 +4,9 @@ the custom resource ``scenes`` and a second node with ``learner`` and ``scenes``
 ``learner`` (not the head, where the job's driver runs: without the resource Ray puts
 such an actor on either node) and spread the scene workers over both nodes.
 
+A third node with ``learner`` and ``scenes`` is where the learner starts again when the node
+that held it (and two scene workers) is SIGKILLed mid-run.
+
 The cluster is this test's own: its own temp dir and ports, so the session's local
 Ray (``ray_session``) and any other Ray on the machine are left alone; no ``ray.init``
 here, and no ``ray stop`` (which stops every Ray on the machine): the finalizer ends
@@ -55,7 +58,7 @@ class TwoNodes:
 
     def __init__(self) -> None:
         self.root = Path(tempfile.mkdtemp(prefix="mpo-mn-"))
-        ports = iter(_free_ports(15))
+        ports = iter(_free_ports(24))  # 2 + 1 + 6 per node: three nodes
         self.gcs_port, self.dashboard_port = next(ports), next(ports)
         self.env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
         self.env["RAY_USAGE_STATS_ENABLED"] = "0"
@@ -88,8 +91,10 @@ class TwoNodes:
         assert done.returncode == 0, f"ray {args[0]} failed:\n{done.stdout}\n{done.stderr}"
         return done.stdout
 
+    COMMON = ("--node-ip-address=127.0.0.1", "--object-store-memory=200000000")
+
     def start(self) -> None:
-        common = ["--node-ip-address=127.0.0.1", "--object-store-memory=200000000"]
+        common = list(self.COMMON)
         self._ray(
             "start",
             "--head",
@@ -116,6 +121,21 @@ class TwoNodes:
             *self._node_ports(),
         )
 
+    def add_node(self, name: str, resources: dict[str, float], cpus: int = 4) -> Path:
+        """Another ``ray start --address`` node; its temp dir (which names its processes)."""
+        temp = self.root / name
+        self._ray(
+            "start",
+            f"--address=127.0.0.1:{self.gcs_port}",
+            f"--num-cpus={cpus}",
+            "--resources=" + json.dumps(resources),
+            f"--temp-dir={temp}",
+            "--disable-usage-stats",
+            *self.COMMON,
+            *self._node_ports(),
+        )
+        return temp
+
     def nodes(self, want: int, timeout: float = 60) -> list[dict]:
         """The alive nodes (state API over the dashboard), once ``want`` have joined."""
         deadline = time.monotonic() + timeout
@@ -126,9 +146,10 @@ class TwoNodes:
                 return nodes
             time.sleep(1)
 
-    def processes(self) -> list:
+    def processes(self, temp: Path | None = None) -> list:
         """Every process of this cluster: those naming its temp dir or its GCS port (the
-        Ray client server), and all their descendants (workers rename themselves)."""
+        Ray client server), and all their descendants (workers rename themselves); with
+        ``temp``, only those of the node with that temp dir (its raylet's workers)."""
         import psutil
 
         mine: dict[int, psutil.Process] = {}
@@ -136,7 +157,11 @@ class TwoNodes:
         for proc in psutil.process_iter(["cmdline"]):
             try:
                 cmd = " ".join(proc.info["cmdline"] or [])
-                if str(self.root) in cmd or ("ray" in cmd and gcs in cmd):
+                if temp is not None:
+                    hit = f"{temp}/" in cmd or cmd.endswith(str(temp))
+                else:
+                    hit = str(self.root) in cmd or ("ray" in cmd and gcs in cmd)
+                if hit:
                     mine[proc.pid] = proc
                     for child in proc.children(recursive=True):
                         mine[child.pid] = child
@@ -144,6 +169,20 @@ class TwoNodes:
                 continue
         mine.pop(os.getpid(), None)
         return list(mine.values())
+
+    def kill_node(self, temp: Path) -> int:
+        """SIGKILL every process of one node (its raylet, agents and workers), as a machine
+        that loses power; how many there were."""
+        import psutil
+
+        procs = self.processes(temp)
+        for proc in procs:
+            try:
+                proc.kill()
+            except psutil.Error:
+                pass
+        psutil.wait_procs(procs, timeout=10)
+        return len(procs)
 
     def stop(self) -> list:
         """End this cluster's processes (SIGTERM, then SIGKILL); returns any survivors."""
@@ -251,3 +290,107 @@ def test_learner_on_its_node_and_scenes_on_both(two_nodes, tmp_path, capsys):
     assert {live["placement"][k]["node_id"] for k in scenes} == {head, learner_node}
 
     assert two_nodes.stop() == []  # no process of the cluster is left
+
+
+@pytest.fixture
+def three_nodes():
+    """The two nodes, a third with ``learner`` and ``scenes`` too (where a learner whose node
+    died can start again), and the GCS's health checks every second, so that a dead node is
+    known in a few seconds (Ray's defaults: every 3 s, 5 failures)."""
+    cluster = TwoNodes()
+    cluster.env.update(RAY_health_check_period_ms="1000", RAY_health_check_failure_threshold="3")
+    cluster.env["RAY_raylet_start_wait_time_s"] = "120"  # three raylets on 2 busy cores
+    try:
+        cluster.start()
+        cluster.third = cluster.add_node("c", {"learner": 1, "scenes": 2})
+        yield cluster
+    finally:
+        cluster.stop()
+
+
+def test_the_learners_node_dies_and_the_run_goes_on(three_nodes, tmp_path, capsys):
+    """SIGKILL every process of the node that holds the learner and two scene workers, mid
+    run: the driver starts the learner again on the other node with ``learner``, from its
+    last checkpoint; Ray places the two scene workers again on the nodes left; the run
+    reaches its budget, its counts add up, and at most one checkpoint interval is lost."""
+    nodes = three_nodes.nodes(want=3)
+    assert len(nodes) == 3, nodes
+    temps = {"b": three_nodes.root / "b", "c": three_nodes.third}
+    run = tmp_path / "run"
+    steps, per_round, every = 60_000, 2_048, 2
+    config = tmp_path / "config.yaml"
+    config.write_text(
+        json.dumps({"steps_per_round": per_round, "checkpoint_every": every, "eval_every": 0})
+    )
+    submit = subprocess.Popen(
+        [
+            str(BIN / "ray"),
+            "job",
+            "submit",
+            f"--address={three_nodes.dashboard}",
+            "--",
+            str(BIN / "mpo"),
+            "train",
+            "--address=auto",
+            "--env=usv",
+            f"--steps={steps}",
+            f"--scenes={SCENES}",
+            "--eval-episodes=0",
+            f"--config={config}",
+            f"--out={run}",
+            "--no-progress",
+        ],  # fmt: skip
+        cwd=three_nodes.root,
+        env=three_nodes.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        live = _live_status(run, submit, capsys)
+        assert live is not None, "the job ended before every process was placed"
+        learner_node = live["placement"]["learner"]["node_id"]
+        pid = live["placement"]["learner"]["pid"]
+        pids = {k: {p.pid for p in three_nodes.processes(t)} for k, t in temps.items()}
+        doomed = next(k for k in pids if int(pid) in pids[k])
+        while True:  # a few checkpoints in
+            capsys.readouterr()
+            main(["status", "--run", str(run), "--json"])
+            s = json.loads(capsys.readouterr().out or "{}")
+            if int(s.get("env_steps", 0)) >= steps // 3:
+                break
+            time.sleep(0.5)
+        killed = three_nodes.kill_node(temps[doomed])
+        t_kill = time.monotonic()
+        moved = None
+        while submit.poll() is None and moved is None:
+            capsys.readouterr()
+            if main(["status", "--run", str(run), "--json"]) == 0:
+                s = json.loads(capsys.readouterr().out)
+                where = s["placement"].get("learner", {}).get("node_id")
+                if where and where != learner_node:
+                    moved = time.monotonic() - t_kill
+            time.sleep(0.2)
+        out, _ = submit.communicate(timeout=240)
+    finally:
+        if submit.poll() is None:
+            submit.kill()
+            submit.communicate()
+    assert submit.returncode == 0, out[-4000:]
+    print(f"node {doomed} ({killed} processes) killed; mpo status saw the learner elsewhere "
+          f"{moved:.1f} s later")  # fmt: skip
+    summary = json.loads((run / "summary.json").read_text())
+    (restart,) = summary["learner_restarts"]
+    print(f"learner restart: {restart}")
+    assert restart["from_checkpoint"] and restart["seconds"] < 60, restart
+    assert restart["error"].startswith("its node died"), restart
+    assert 0 < restart["version_before"] - restart["version_after"] + 1 <= every + 1, restart
+    assert restart["env_steps_lost"] <= every * 2 * per_round + 2_000, restart  # + an episode
+    assert moved is not None and moved < 90
+    survivors = {n["node_id"] for n in nodes} - {learner_node}
+    placement = summary["placement"]
+    assert placement["learner"]["node_id"] in survivors
+    assert {placement[f"scene-{i}"]["node_id"] for i in range(SCENES)} <= survivors
+    assert summary["env_steps"] >= steps
+    assert counts_add_up({**summary["counts"]})
+    assert three_nodes.stop() == []
