@@ -5,7 +5,8 @@
 #
 #   bash deploy/setup.sh          # runtime only
 #   bash deploy/setup.sh --test   # plus the test tools (pytest, hypothesis, grpcio-tools, ruff,
-#                                 # the docs site's MkDocs and Playwright, and Chromium for it)
+#                                 # the docs site's MkDocs and Playwright, and Chromium for it,
+#                                 # and Prometheus for the monitoring test)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -36,6 +37,19 @@ if [ -n "$extras" ] && ! command -v chromium-headless-shell >/dev/null 2>&1 \
     echo "setup: Chromium is missing; the docs site's browser test will be skipped until it" \
          "is installed (Debian: apt-get install chromium-headless-shell; or set CHROMIUM" \
          "to a Chromium binary)" >&2
+  fi
+fi
+
+# The monitoring test scrapes a live run with a real Prometheus (tests/deploy/test_prometheus_queries.py).
+if [ -n "$extras" ] && ! command -v prometheus >/dev/null 2>&1; then
+  if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    echo "setup: installing prometheus for the monitoring test" >&2
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq prometheus >/dev/null \
+      || echo "setup: apt-get could not install prometheus; the monitoring test will be skipped" >&2
+  else
+    echo "setup: prometheus is missing; the monitoring test will be skipped until it is" \
+         "installed (Debian: apt-get install prometheus)" >&2
   fi
 fi
 
