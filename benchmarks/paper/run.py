@@ -216,7 +216,13 @@ def stage_train(runs: list[Run], jobs: int, everything: list[Run] | None = None)
 def stage_eval(exp: dict[str, Any], runs: list[Run], out: Path, episodes: int) -> None:
     from report import evaluate_runs  # beside this script, on its path as Python runs it
 
-    evaluate_runs(exp, runs, out, episodes, mpo)
+    untrained = [r.label for r in runs if not r.done]
+    if untrained:  # a method with fewer seeds so far: the table has the runs that exist
+        print(f"eval: left out, not trained yet: {', '.join(untrained)}", flush=True)
+    trained = [r for r in runs if r.done]
+    if not trained:
+        raise SystemExit("eval: no run is trained yet")
+    evaluate_runs(exp, trained, out, episodes, mpo)
 
 
 def stage_figures(exp: dict[str, Any], runs: list[Run], out: Path) -> None:

@@ -106,6 +106,25 @@ def test_the_eval_stage_plays_only_the_matches_it_has_not(tmp_path, monkeypatch)
     assert not report.crossplay_done(cp, first, 10)
 
 
+def test_the_eval_stage_leaves_out_the_runs_not_trained_yet(tmp_path, monkeypatch, capsys):
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks" / "paper"))
+    report = importlib.import_module("report")
+    exp = run.load_experiment("usv_default_budget")
+    runs = run.plan(exp, 1.0, tmp_path)
+    for r in runs[:3]:  # seed 0 of the first three methods
+        r.path.mkdir(parents=True)
+        (r.path / "summary.json").write_text("{}")
+    given = []
+    monkeypatch.setattr(report, "evaluate_runs", lambda e, rs, *a: given.append(rs))
+    run.stage_eval(exp, runs, tmp_path, 10)
+    assert [r.label for r in given[0]] == [r.label for r in runs[:3]]
+    assert f"left out, not trained yet: {runs[3].label}" in capsys.readouterr().out
+    for r in runs[:3]:
+        (r.path / "summary.json").unlink()
+    with pytest.raises(SystemExit, match="no run is trained yet"):
+        run.stage_eval(exp, runs, tmp_path, 10)
+
+
 def test_a_distributed_experiment_runs_mpo_train_without_serial_and_its_default_scenes(
     tmp_path, monkeypatch
 ):
