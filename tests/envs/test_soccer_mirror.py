@@ -218,7 +218,20 @@ def test_a_goal_at_either_end_is_rewarded_alike_team_for_team(scorer):
 # -- statistical: whole episodes ----------------------------------------------------------
 def play(episodes: int, mirrored: bool, seed: int = 0) -> dict[str, int]:
     """Goals of each team over ``episodes`` episodes of four scripted players; episode
-    ``k`` starts from ``reset(seed=seed + k)``, turned by pi when ``mirrored``."""
+    ``k`` starts from ``reset(seed=seed + k)``, turned by pi when ``mirrored``. Two
+    processes play half each (an episode's outcome depends only on its seed)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    half = episodes // 2
+    parts = [(half, mirrored, seed), (episodes - half, mirrored, seed + half)]
+    with ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn")) as pool:
+        results = list(pool.map(_play_part, *zip(*parts, strict=True)))
+    return {k: sum(r[k] for r in results) for k in results[0]}
+
+
+def _play_part(episodes: int, mirrored: bool, seed: int) -> dict[str, int]:
+    """``play`` in one process: episodes ``seed`` .. ``seed + episodes - 1``."""
     env, spare = SoccerEnv(), SoccerEnv()
     players = {a: make_scripted(a) for a in AGENTS}
     goals = {"blue": 0, "red": 0, "timeout": 0}
