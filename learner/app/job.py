@@ -27,6 +27,7 @@ from learner.service.rundir import RunDir, atomic_write_bytes
 from scene_workers.actor import SceneWorkerActor
 
 PLACEMENT_KEYS = ("node_id", "hostname", "pid", "incarnation")  # a worker's placement record
+LEARNER_RESTART_TIMEOUT = 300.0  # seconds for a restarted learner to be placed and serve
 
 
 def run_token(run_dir: Path, name: str = TOKEN_FILE) -> str:
@@ -87,9 +88,13 @@ class Job:
             )
         self.scale(cfg.scenes)
 
-    def _start_learner(self, resume: bool, name: str = "learner") -> None:
+    def _start_learner(
+        self, resume: bool, name: str = "learner", timeout: float | None = None
+    ) -> None:
         """The learner actor (``resume``: from the run's last checkpoint); its address in
-        the run directory, for ``mpo status`` and the scenes outside Ray."""
+        the run directory, for ``mpo status`` and the scenes outside Ray. ``timeout``:
+        seconds to wait for it to be placed and up (None: as long as it takes, as when an
+        autoscaler must first add a node), then a ``RuntimeError``."""
         rt = self.cfg.runtime
         options: dict[str, Any] = {
             "name": name,
@@ -111,7 +116,16 @@ class Job:
                 operator_token=self.operator_token,
             )
         )
-        self.address = ray.get(self.learner.address.remote())
+        try:
+            self.address = ray.get(self.learner.address.remote(), timeout=timeout)
+        except ray.exceptions.GetTimeoutError:
+            ray.kill(self.learner, no_restart=True)
+            need = "a node with the 'learner' resource" if "resources" in options else "a node"
+            raise RuntimeError(
+                f"the learner did not start again within {timeout:.0f} s (it needs {need}; "
+                f"`ray status` shows what the cluster has); continue the run with: "
+                f"mpo train --resume {self.out}"
+            ) from None
         atomic_write_bytes(self.out / ADDRESS_FILE, self.address.encode())
 
     def restart_learner(self, err: Exception) -> dict[str, Any]:
@@ -124,7 +138,9 @@ class Job:
         before = self._last_status or {}
         resume = RunDir(self.out, tensorboard=False).latest_checkpoint() is not None
         # Ray keeps a dead actor's name a while: the restarted ones are learner-1, -2, ...
-        self._start_learner(resume, name=f"learner-{len(self.learner_restarts) + 1}")
+        self._start_learner(
+            resume, f"learner-{len(self.learner_restarts) + 1}", LEARNER_RESTART_TIMEOUT
+        )
         s = ray.get(self.learner.status.remote())
         for scene_id, handle in self.workers.items():
             if f"scene-{scene_id}" not in self.failed:
