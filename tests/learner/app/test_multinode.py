@@ -15,6 +15,7 @@ exactly the processes of this cluster.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -170,6 +171,30 @@ class TwoNodes:
         mine.pop(os.getpid(), None)
         return list(mine.values())
 
+    def submit_train(self, *args: str) -> subprocess.Popen:
+        """``ray job submit -- mpo train --address=auto --env=usv ARGS --no-progress`` to this
+        cluster, its output piped."""
+        return subprocess.Popen(
+            [
+                str(BIN / "ray"),
+                "job",
+                "submit",
+                f"--address={self.dashboard}",
+                "--",
+                str(BIN / "mpo"),
+                "train",
+                "--address=auto",
+                "--env=usv",
+                *args,
+                "--no-progress",
+            ],  # fmt: skip
+            cwd=self.root,
+            env=self.env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+
     def kill_node(self, temp: Path) -> int:
         """SIGKILL every process of one node (its raylet, agents and workers), as a machine
         that loses power; how many there were."""
@@ -177,10 +202,8 @@ class TwoNodes:
 
         procs = self.processes(temp)
         for proc in procs:
-            try:
+            with contextlib.suppress(psutil.Error):  # already gone
                 proc.kill()
-            except psutil.Error:
-                pass
         psutil.wait_procs(procs, timeout=10)
         return len(procs)
 
@@ -237,28 +260,8 @@ def test_learner_on_its_node_and_scenes_on_both(two_nodes, tmp_path, capsys):
     assert learner_node != head
     run = tmp_path / "run"
     t0 = time.monotonic()
-    submit = subprocess.Popen(
-        [
-            str(BIN / "ray"),
-            "job",
-            "submit",
-            f"--address={two_nodes.dashboard}",
-            "--",
-            str(BIN / "mpo"),
-            "train",
-            "--address=auto",
-            "--env=usv",
-            f"--steps={STEPS}",
-            f"--scenes={SCENES}",
-            "--eval-episodes=0",
-            f"--out={run}",
-            "--no-progress",
-        ],
-        cwd=two_nodes.root,
-        env=two_nodes.env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
+    submit = two_nodes.submit_train(
+        f"--steps={STEPS}", f"--scenes={SCENES}", "--eval-episodes=0", f"--out={run}"
     )
     try:
         live = _live_status(run, submit, capsys)
@@ -322,29 +325,12 @@ def test_the_learners_node_dies_and_the_run_goes_on(three_nodes, tmp_path, capsy
     config.write_text(
         json.dumps({"steps_per_round": per_round, "checkpoint_every": every, "eval_every": 0})
     )
-    submit = subprocess.Popen(
-        [
-            str(BIN / "ray"),
-            "job",
-            "submit",
-            f"--address={three_nodes.dashboard}",
-            "--",
-            str(BIN / "mpo"),
-            "train",
-            "--address=auto",
-            "--env=usv",
-            f"--steps={steps}",
-            f"--scenes={SCENES}",
-            "--eval-episodes=0",
-            f"--config={config}",
-            f"--out={run}",
-            "--no-progress",
-        ],  # fmt: skip
-        cwd=three_nodes.root,
-        env=three_nodes.env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
+    submit = three_nodes.submit_train(
+        f"--steps={steps}",
+        f"--scenes={SCENES}",
+        "--eval-episodes=0",
+        f"--config={config}",
+        f"--out={run}",
     )
     try:
         live = _live_status(run, submit, capsys)
