@@ -241,7 +241,7 @@ class Placement(_message.Message):
     def __init__(self, node_id: _Optional[str] = ..., hostname: _Optional[str] = ..., pid: _Optional[int] = ...) -> None: ...
 
 class Status(_message.Message):
-    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes", "episodes_abandoned", "removed", "placement", "episodes_duplicate", "episodes_overflow", "ratings", "credits", "env_steps_stale", "env_steps_overflow")
+    __slots__ = ("version", "env_steps", "trained_env_steps", "budget", "episodes_received", "episodes_trained", "episodes_stale", "episodes_rejected", "episodes_buffered", "episodes_lost", "rejected_by_reason", "steps_per_second", "workers", "done", "run_dir", "policy_return", "policy_success", "mean_policy_lag", "target_scenes", "episodes_abandoned", "removed", "placement", "episodes_duplicate", "episodes_overflow", "ratings", "credits", "env_steps_stale", "env_steps_overflow", "episodes_training")
     class RejectedByReasonEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -305,6 +305,7 @@ class Status(_message.Message):
     CREDITS_FIELD_NUMBER: _ClassVar[int]
     ENV_STEPS_STALE_FIELD_NUMBER: _ClassVar[int]
     ENV_STEPS_OVERFLOW_FIELD_NUMBER: _ClassVar[int]
+    EPISODES_TRAINING_FIELD_NUMBER: _ClassVar[int]
     version: int
     env_steps: int
     trained_env_steps: int
@@ -333,7 +334,8 @@ class Status(_message.Message):
     credits: Credits
     env_steps_stale: int
     env_steps_overflow: int
-    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ..., episodes_abandoned: _Optional[int] = ..., removed: _Optional[_Iterable[_Union[RemovedWorker, _Mapping]]] = ..., placement: _Optional[_Mapping[str, Placement]] = ..., episodes_duplicate: _Optional[int] = ..., episodes_overflow: _Optional[int] = ..., ratings: _Optional[_Mapping[str, float]] = ..., credits: _Optional[_Union[Credits, _Mapping]] = ..., env_steps_stale: _Optional[int] = ..., env_steps_overflow: _Optional[int] = ...) -> None: ...
+    episodes_training: int
+    def __init__(self, version: _Optional[int] = ..., env_steps: _Optional[int] = ..., trained_env_steps: _Optional[int] = ..., budget: _Optional[int] = ..., episodes_received: _Optional[int] = ..., episodes_trained: _Optional[int] = ..., episodes_stale: _Optional[int] = ..., episodes_rejected: _Optional[int] = ..., episodes_buffered: _Optional[int] = ..., episodes_lost: _Optional[int] = ..., rejected_by_reason: _Optional[_Mapping[str, int]] = ..., steps_per_second: _Optional[float] = ..., workers: _Optional[_Iterable[_Union[WorkerStatus, _Mapping]]] = ..., done: _Optional[bool] = ..., run_dir: _Optional[str] = ..., policy_return: _Optional[_Mapping[str, float]] = ..., policy_success: _Optional[_Mapping[str, float]] = ..., mean_policy_lag: _Optional[float] = ..., target_scenes: _Optional[int] = ..., episodes_abandoned: _Optional[int] = ..., removed: _Optional[_Iterable[_Union[RemovedWorker, _Mapping]]] = ..., placement: _Optional[_Mapping[str, Placement]] = ..., episodes_duplicate: _Optional[int] = ..., episodes_overflow: _Optional[int] = ..., ratings: _Optional[_Mapping[str, float]] = ..., credits: _Optional[_Union[Credits, _Mapping]] = ..., env_steps_stale: _Optional[int] = ..., env_steps_overflow: _Optional[int] = ..., episodes_training: _Optional[int] = ...) -> None: ...
 
 class Credits(_message.Message):
     __slots__ = ("streams", "outstanding", "waiting", "reserve_steps", "granted", "waits", "wait_seconds", "episodes_promised", "episodes_unpromised")

@@ -11,5 +11,5 @@ steps: 400000
 per_scene: false
 # the methods as the paper ran them: without soccer's tuned warm start and scripted
 # games (learner/contract/tuned.py), which maddpg could not have
-train: {tuned: false}
+train: {tuned: false, league: {start_env_steps: 0}}  # the league from the first step, as measured
 crossplay: true       # blue striker of each method against the red goalie of each method

@@ -10,5 +10,5 @@ per_scene: true
 steps_per_round: 1024
 # the methods as the paper ran them: without soccer's tuned warm start and scripted
 # games (learner/contract/tuned.py), which maddpg could not have
-train: {tuned: false}
+train: {tuned: false, league: {start_env_steps: 0}}  # the league from the first step, as measured
 crossplay: false

@@ -4,14 +4,22 @@
 # is evaluated on those). The first method is the reference of the
 # differences table (it minus each other). Env v1.
 #   python benchmarks/paper/run.py usv_default_budget --jobs 1
-title: "USV duel at the default budget (3M env steps, distributed): the selector's readings"
+# The default's league waits 5M env steps (league.start_env_steps), so within 3M the
+# default job plays no league: `no-league` trains as it does (tests/learner/service/
+# test_league_play.py checks it update for update) and is the reference. The methods with
+# `start_env_steps: 0` have the league from the first step (the default before 2026-12-24).
+title: "USV duel at the default budget (3M env steps, distributed): the selector and the league"
 env: usv
 distributed: true
 methods:
-  vtrace: {algo: mpo, selector: {borrowed_weight: vtrace}}         # IMPALA's truncated weights
-  no-selector: {algo: mpo, selector: {enabled: false}}             # no borrowing
-  ratio: {algo: mpo, selector: {borrowed_weight: ratio}}           # PPO ratio vs the donor
-  no-league: {algo: mpo, league: {enabled: false}}                 # newest against newest only
+  no-league: {algo: mpo, league: {enabled: false}}                 # the default at 3M
+  vtrace: {algo: mpo, selector: {borrowed_weight: vtrace}, league: {start_env_steps: 0}}  # + league
+  no-selector: {algo: mpo, selector: {enabled: false}, league: {start_env_steps: 0}}  # + league
+  ratio: {algo: mpo, selector: {borrowed_weight: ratio}, league: {start_env_steps: 0}}  # + league
+  # the default without each part, and the paper's baselines (maddpg never has a league)
+  no-selector-no-league: {algo: mpo, selector: {enabled: false}, league: {enabled: false}}
+  ippo: {algo: ippo, league: {enabled: false}}                      # local critic, no selector
+  maddpg: {algo: maddpg, wallclock_of: no-league}                   # no-league's wall-clock
 scenes: [auto]
 seeds: [0, 1, 2, 3, 4]
 steps: 3000000

@@ -12,6 +12,6 @@ seeds: [0, 1, 2]
 steps: 250000         # env steps per scene (times --budget): M = 4 runs 1M
 per_scene: true
 steps_per_round: 1024 # per scene
-train: {}
+train: {league: {start_env_steps: 0}}  # the league from the first step, as measured
 crossplay: false
 speed_level: 3.0     # figures: the first update at which the attacker's training return reaches this

@@ -17,6 +17,6 @@ scenes: [2]
 seeds: [0, 1, 2]
 steps: 1000000
 per_scene: false
-train: {}
+train: {league: {start_env_steps: 0}}  # the league from the first step, as measured
 crossplay: false
 speed_level: 3.0

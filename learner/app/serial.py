@@ -30,7 +30,7 @@ from learner.contract.episode import Episode
 from learner.contract.problem import build_problem, opponent_pool
 from learner.contract.runner import SceneRunner, collect
 from learner.contract.stats import round_stats
-from learner.service.league_play import make_league
+from learner.service.league_play import league_waits, make_league
 from learner.service.rundir import RunDir
 from learner.service.warm_start import warm_start
 
@@ -60,6 +60,7 @@ class SerialTrainer:
             for i in range(cfg.scenes)
         ]
         self.league = make_league(cfg, self.problem.mapping)
+        self._league_due = league_waits(cfg, 0)  # made in _start_league when due
         self.schedule = TrainSchedule.new(cfg.steps, cfg.time_limit)
         self.env_steps = 0
         self.episodes = 0
@@ -106,12 +107,19 @@ class SerialTrainer:
         self.schedule = TrainSchedule.from_state(
             state.get("schedule"), self.env_steps, self.wall, self.cfg.steps, self.cfg.time_limit
         )
+        self._start_league()
         if self.league and state.get("league"):
             self.league.load_state_dict(state["league"])
         self.run.truncate_metrics(self.algo.version)
 
     def checkpoint(self) -> None:
         self.run.save_checkpoint(self.state(), self.algo.version)
+
+    def _start_league(self) -> None:
+        """The league, once the run has trained ``league.start_env_steps``."""
+        if self._league_due and not league_waits(self.cfg, self.env_steps):
+            self._league_due = False
+            self.league = make_league(self.cfg, self.problem.mapping, self.env_steps)
 
     # -- the loop -------------------------------------------------------------
     def collect_round(self) -> list:
@@ -141,6 +149,7 @@ class SerialTrainer:
         self.env_steps += steps
         self.episodes += len(episodes)
         self.rounds += 1
+        self._start_league()
         self.wall += done - start
         row = {
             "charts/env_steps": self.env_steps,

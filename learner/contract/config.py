@@ -156,6 +156,12 @@ class LeagueConfig:
     Not in the paper, whose scenes always pit the newest policies against each other."""
 
     enabled: bool = True  # off: every episode is the newest policies against each other
+    # env steps trained before the league starts: until then the run is as with enabled:
+    # false (newest against newest, no snapshot, no league Elo). A league from the first
+    # step cost the default job's attacker 7.7 points at its 3M env steps (5 seeds,
+    # docs/results.md); the one-hour runs (8-28M env steps) are where it was measured to
+    # pay. 0: from the start
+    start_env_steps: int = 5_000_000
     snapshot_every: int = 10  # updates between snapshots (ML-Agents' save_steps)
     pool_size: int = 10  # snapshots kept per policy, oldest dropped first (ML-Agents' window)
     # fraction of episodes of the newest policies against each other, every side learning
@@ -172,6 +178,7 @@ class LeagueConfig:
     def check(self) -> None:
         for name in ("snapshot_every", "pool_size"):
             _positive(f"league.{name}", getattr(self, name))
+        _non_negative("league.start_env_steps", self.start_env_steps)
         _in_unit("league.latest_ratio", self.latest_ratio)
         _in_unit("league.scripted_ratio", self.scripted_ratio)
         if self.latest_ratio + self.scripted_ratio > 1.0 + 1e-12:

@@ -31,10 +31,10 @@ TUNED_ON_POLICY: dict[str, dict[str, Any]] = {
     # scripted players 15.5 % / 79.5 % / -0.05): from random weights no striker had scored
     # against the scripted players in training; cloned from 100 scripted episodes and
     # trained with a third of the games against them: striker 11.5 %, goalie clean sheets
-    # 84.5 %, team goal difference +0.04 per episode
+    # 84.5 %, team goal difference +0.04 per episode (the league from the first step)
     "soccer": {
         "imitation": {"episodes": 100, "epochs": 5},
-        "league": {"scripted_ratio": 0.3},
+        "league": {"scripted_ratio": 0.3, "start_env_steps": 0},
     },
 }
 
@@ -57,9 +57,15 @@ def with_tuned(data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     tuned = tuned_defaults(str(data.get("env", "usv")), str(data.get("algo", "mpo")))
     league = data.get("league") if isinstance(data.get("league"), dict) else {}
     if data.get("scripted_opponents") or league.get("enabled") is False:
-        # the league's scripted share would clash with the user's choice: theirs wins
+        # the league's scripted share would clash with the user's choice: theirs wins (and
+        # a league turned off takes none of the league's tuned settings)
+        drop = (
+            {"scripted_ratio"}
+            if league.get("enabled") is not False
+            else set(tuned.get("league", {}))
+        )
         tuned = {**tuned, "league": {k: v for k, v in tuned.get("league", {}).items()
-                                     if k != "scripted_ratio"}}  # fmt: skip
+                                     if k not in drop}}  # fmt: skip
         if not tuned["league"]:
             del tuned["league"]
     return merge(tuned, data, env_config_by_key=True), _not_set(tuned, data)

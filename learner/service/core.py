@@ -33,7 +33,7 @@ from learner.contract.stats import round_stats
 from learner.contract.wire import encode_weights
 from learner.service import records
 from learner.service.credits import CreditLedger
-from learner.service.league_play import make_league
+from learner.service.league_play import league_waits, make_league
 from learner.service.records import MetricsSink, NoMetrics, WorkerRecord, removal_record
 from learner.service.rundir import RunDir
 from learner.service.validate import Rejected, block_fits, validate_episode
@@ -87,8 +87,11 @@ class LearnerCore:
         self._started = time.monotonic()
         self._wall_before = self.wall = float(elapsed)
         self.schedule = TrainSchedule.new(cfg.steps, cfg.time_limit)
-        self.league = make_league(cfg, problem.mapping)  # None: newest against newest
+        # None: newest against newest (for good, or until league.start_env_steps)
+        self.league = make_league(cfg, problem.mapping)
+        self._league_due = league_waits(cfg, 0)  # made in _start_league when due
         self._eval_row: dict[str, Any] = {}  # the driver's evaluation, for the next row
+        self._training = 0  # episodes of the round being trained (status' identity)
         if state is not None:
             self._restore(state)
         self.publish()
@@ -313,6 +316,7 @@ class LearnerCore:
                 if self._buffer_steps >= need:
                     break
             episodes, self._buffer, self._buffer_steps = list(self._buffer), deque(), 0
+            self._training = len(episodes)  # neither buffered nor trained until booked
             self.lags.extend(self._lag(ep) for ep in episodes)
             self._grant()  # the room again, to the credit streams
             self._changed.notify_all()
@@ -336,8 +340,10 @@ class LearnerCore:
             stats.update(self._eval_row)
             self._eval_row = {}
             self.counts["trained"] += len(episodes)
+            self._training = 0
             self.trained_env_steps += steps
             self.rounds += 1
+            self._start_league()
             self.wall = time.monotonic() - self._started + self._wall_before
             limit = self.cfg.time_limit
             if self.trained_env_steps >= self.cfg.steps or (limit and self.wall >= limit):
@@ -364,6 +370,14 @@ class LearnerCore:
             self.publish()  # tell the workers the run is over
         self.metrics.update(row, self.status())
         return row
+
+    def _start_league(self) -> None:
+        """The league, once the run has trained ``league.start_env_steps``."""
+        if self._league_due and not league_waits(self.cfg, self.trained_env_steps):
+            self._league_due = False
+            self.league = make_league(self.cfg, self.problem.mapping, self.trained_env_steps)
+            if self.league is not None:
+                log.info("league: starts at %d env steps", self.trained_env_steps)
 
     def train_forever(self, stop: threading.Event) -> None:
         while not stop.is_set() and not self.done:
@@ -485,6 +499,7 @@ class LearnerCore:
         self.schedule = TrainSchedule.from_state(
             state.get("schedule"), steps, self.wall, cfg.steps, cfg.time_limit
         )
+        self._start_league()
         if self.league is not None and state.get("league"):
             self.league.load_state_dict(state["league"])
         index = state.get("episode_index", {})
@@ -528,6 +543,7 @@ class LearnerCore:
                 "env_steps_stale": self.counts["stale_steps"],
                 "env_steps_overflow": self.counts["overflow_steps"],
                 "episodes_buffered": len(self._buffer),
+                "episodes_training": self._training,
                 "buffer_steps": self._buffer_steps,
                 "buffer_peak_steps": self.buffer_peak_steps,
                 "buffer_limit_steps": self._max_buffer_steps,

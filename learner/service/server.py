@@ -222,6 +222,7 @@ def status_message(s: dict) -> pb.Status:
         episodes_stale=s["episodes_stale"],
         episodes_rejected=s["episodes_rejected"],
         episodes_buffered=s["episodes_buffered"],
+        episodes_training=s["episodes_training"],
         episodes_lost=s["episodes_lost"],
         steps_per_second=s["steps_per_second"],
         done=s["done"],

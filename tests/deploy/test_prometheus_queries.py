@@ -131,7 +131,7 @@ def test_every_dashboard_query_returns_a_series(ray_session, tmp_path):
             "eval_every": 1,
             "eval_every_episodes": 2,
             "eval_episodes": 0,
-            "league": {"snapshot_every": 1},
+            "league": {"snapshot_every": 1, "start_env_steps": 0},
         }
     )
     started = time.monotonic()

@@ -48,9 +48,11 @@ def toy_episodes(core: LearnerCore, n: int, scene_id: int = 0, seed: int = 0):
 
 
 def counts_add_up(status: dict) -> bool:
-    """Every received episode ended as exactly one of the learner's outcomes."""
+    """Every received episode ended as exactly one of the learner's outcomes (a live
+    status: or is in the update in progress)."""
     parts = ("trained", "stale", "rejected", "duplicate", "overflow", "buffered")
-    return status["episodes_received"] == sum(status[f"episodes_{p}"] for p in parts)
+    counted = sum(status[f"episodes_{p}"] for p in parts) + status.get("episodes_training", 0)
+    return status["episodes_received"] == counted
 
 
 class SlowWalkEnv(WalkEnv):

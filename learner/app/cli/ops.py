@@ -52,6 +52,35 @@ def _rpc(call):
         ) from None
 
 
+def _int64s_as_numbers(msg, data: dict) -> dict:
+    """``data`` (``MessageToDict(msg)``) with its 64-bit integers as JSON numbers, not the
+    strings of protobuf's JSON mapping: ``mpo status --json`` is read by scripts."""
+    from google.protobuf.descriptor import FieldDescriptor as F  # noqa: N817
+
+    wide = {F.TYPE_INT64, F.TYPE_UINT64, F.TYPE_SINT64, F.TYPE_FIXED64, F.TYPE_SFIXED64}
+    for field in msg.DESCRIPTOR.fields:
+        name, value = field.name, getattr(msg, field.name)
+        if name not in data:
+            continue
+        entry = field.message_type
+        if entry is not None and entry.GetOptions().map_entry:
+            inner = entry.fields_by_name["value"]
+            for key in data[name]:
+                if inner.message_type is not None:
+                    _int64s_as_numbers(value[key], data[name][key])
+                elif inner.type in wide:
+                    data[name][key] = int(data[name][key])
+        elif entry is not None:
+            many = field.is_repeated
+            pairs = zip(value, data[name], strict=True) if many else [(value, data[name])]
+            for m, d in pairs:
+                _int64s_as_numbers(m, d)
+        elif field.type in wide:
+            many = field.is_repeated
+            data[name] = [int(v) for v in data[name]] if many else int(data[name])
+    return data
+
+
 def cmd_status(args: argparse.Namespace) -> int:
     from google.protobuf.json_format import MessageToDict
 
@@ -63,7 +92,7 @@ def cmd_status(args: argparse.Namespace) -> int:
         data = MessageToDict(
             s, preserving_proto_field_name=True, always_print_fields_with_no_presence=True
         )
-        print(json.dumps(data, indent=2))
+        print(json.dumps(_int64s_as_numbers(s, data), indent=2))
         return 0
     print(
         f"version {s.version}  trained {s.trained_env_steps:,}/{s.budget:,} env steps  "
@@ -74,7 +103,8 @@ def cmd_status(args: argparse.Namespace) -> int:
         f"episodes: received {s.episodes_received}  trained {s.episodes_trained}  "
         f"stale {s.episodes_stale}  rejected {s.episodes_rejected}  "
         f"duplicate {s.episodes_duplicate}  overflow {s.episodes_overflow}  "
-        f"buffered {s.episodes_buffered}  lost {s.episodes_lost}  "
+        f"buffered {s.episodes_buffered}  in the update {s.episodes_training}  "
+        f"lost {s.episodes_lost}  "
         f"abandoned {s.episodes_abandoned}"
     )
     c = s.credits

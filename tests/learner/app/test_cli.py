@@ -155,3 +155,25 @@ def test_autoscale_reaches_the_config(tmp_path, monkeypatch):
     assert seen == {"scenes": 2, "lo": 2, "hi": 6}  # it starts at MIN
     assert main(["train", "--autoscale", "2:6", "--scenes", "5", "--out", str(tmp_path / "s")]) == 0
     assert seen["scenes"] == 5
+
+
+def test_status_json_gives_64_bit_integers_as_numbers():
+    """``mpo status --json``: int64 fields, in maps and nested messages too, are JSON numbers
+    (protobuf's own JSON mapping writes them as strings); text stays text."""
+    from google.protobuf.json_format import MessageToDict
+
+    from learner.app.cli.ops import _int64s_as_numbers
+    from protos import mpo_pb2 as pb
+
+    s = pb.Status(version=3, episodes_lost=2, episodes_training=7, run_dir="runs/7")
+    s.workers.add(worker_id="scene-0", episodes=11)
+    s.placement["learner"].pid = 1234
+    s.placement["learner"].node_id = "1234"
+    s.rejected_by_reason["bad_shape"] = 5
+    raw = MessageToDict(s, preserving_proto_field_name=True)
+    assert raw["version"] == "3"  # what protobuf alone gives
+    data = json.loads(json.dumps(_int64s_as_numbers(s, raw)))
+    assert (data["version"], data["episodes_lost"], data["episodes_training"]) == (3, 2, 7)
+    assert data["workers"][0] == {"worker_id": "scene-0", "episodes": 11}
+    assert data["placement"]["learner"] == {"pid": 1234, "node_id": "1234"}
+    assert data["rejected_by_reason"] == {"bad_shape": 5} and data["run_dir"] == "runs/7"

@@ -296,6 +296,95 @@ def test_learner_on_its_node_and_scenes_on_both(two_nodes, tmp_path, capsys):
 
 
 @pytest.fixture
+def scene_node():
+    """The two nodes and a third with ``scenes`` only (no learner), fast health checks."""
+    cluster = TwoNodes()
+    cluster.env.update(RAY_health_check_period_ms="1000", RAY_health_check_failure_threshold="3")
+    cluster.env["RAY_raylet_start_wait_time_s"] = "120"
+    try:
+        cluster.start()
+        cluster.third = cluster.add_node("d", {"scenes": 2}, cpus=2)
+        yield cluster
+    finally:
+        cluster.stop()
+
+
+def test_a_scene_nodes_death_moves_its_workers_and_status_stays_right(scene_node, tmp_path, capsys):
+    """SIGKILL every process of a node that holds scene workers only, mid run: Ray places its
+    workers again on the nodes left, the learner goes on untouched, ``mpo status`` adds up
+    at every reading and shows every worker placed off the dead node within seconds, and
+    the summary counts the episodes the dead workers had in flight as lost."""
+    nodes = scene_node.nodes(want=3)
+    assert len(nodes) == 3, nodes
+    doomed = next(
+        n["node_id"]
+        for n in nodes
+        if not n["is_head_node"] and "learner" not in n["resources_total"]
+    )
+    run = tmp_path / "run"
+    steps = 40_000
+    config = tmp_path / "config.yaml"
+    config.write_text(json.dumps({"steps_per_round": 2_048, "eval_every": 0}))
+    submit = scene_node.submit_train(
+        f"--steps={steps}", f"--scenes={SCENES}", "--eval-episodes=0", f"--config={config}",
+        f"--out={run}",
+    )  # fmt: skip
+    readings, back = [], None
+    try:
+        live = _live_status(run, submit, capsys)
+        assert live is not None, "the job ended before every process was placed"
+        on_doomed = sorted(k for k, p in live["placement"].items() if p["node_id"] == doomed)
+        assert on_doomed and "learner" not in on_doomed, live["placement"]
+        learner_pid = live["placement"]["learner"]["pid"]
+        while True:
+            capsys.readouterr()
+            main(["status", "--run", str(run), "--json"])
+            s = json.loads(capsys.readouterr().out or "{}")
+            if int(s.get("env_steps", 0)) >= steps // 3:
+                break
+            time.sleep(0.5)
+        killed = scene_node.kill_node(scene_node.third)
+        t_kill = time.monotonic()
+        while submit.poll() is None:
+            capsys.readouterr()
+            if main(["status", "--run", str(run), "--json"]) == 0:
+                s = json.loads(capsys.readouterr().out)
+                readings.append(s)
+                scenes = {k: p for k, p in s["placement"].items() if k != "learner"}
+                if (
+                    back is None
+                    and len(scenes) == SCENES
+                    and all(p["node_id"] != doomed for p in scenes.values())
+                ):
+                    back = time.monotonic() - t_kill
+            time.sleep(0.3)
+        out, _ = submit.communicate(timeout=240)
+    finally:
+        if submit.poll() is None:
+            submit.kill()
+            submit.communicate()
+    assert submit.returncode == 0, out[-4000:]
+    print(f"scene node ({killed} processes, {on_doomed}) killed; mpo status showed every "
+          f"worker placed again {back:.1f} s later ({len(readings)} readings)")  # fmt: skip
+    assert back is not None and back < 60
+    assert readings and all(counts_add_up(r) for r in readings)
+    assert all(r["placement"]["learner"]["pid"] == learner_pid for r in readings)
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary.get("learner_restarts", []) == []
+    placement = summary["placement"]
+    assert all(placement[f"scene-{i}"]["node_id"] != doomed for i in range(SCENES))
+    learner_view = {w["worker_id"]: w for w in readings[-1]["workers"]}
+    for worker in on_doomed:  # the learner saw a new process of each
+        assert learner_view[worker]["restarts"] >= 1, learner_view[worker]
+        assert summary["workers"][worker]["node_id"] != doomed
+    assert summary["env_steps"] >= steps
+    counts = {**summary["counts"]}
+    assert counts_add_up(counts)
+    print(f"episodes lost: {counts['episodes_lost']}")
+    assert scene_node.stop() == []
+
+
+@pytest.fixture
 def three_nodes():
     """The two nodes, a third with ``learner`` and ``scenes`` too (where a learner whose node
     died can start again), and the GCS's health checks every second, so that a dead node is

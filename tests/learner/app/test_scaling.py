@@ -155,7 +155,7 @@ def test_removed_workers_finish_or_abandon(ray_session, tmp_path, capsys):
     # mpo status shows both, and the counts
     assert "removed scene-2: last episode finished" in text
     assert "removed scene-1: last episode abandoned" in text and "abandoned 1" in text
-    assert shown["episodes_abandoned"] == "1"  # int64 travels as a JSON string
+    assert shown["episodes_abandoned"] == 1  # a number (protobuf's JSON would say "1")
     assert [r["last_episode"] for r in shown["removed"]] == ["finished", "abandoned"]
     flags = {w["worker_id"]: w["removed"] for w in shown["workers"]}
     assert flags == {"scene-0": False, "scene-1": True, "scene-2": True}

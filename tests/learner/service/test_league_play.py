@@ -25,7 +25,7 @@ def _cfg(**over):
         "checkpoint_every": 1,
         "seed": 5,
         "ppo": {"hidden": 32, "epochs": 1, "minibatch_size": 512},
-        "league": {"snapshot_every": 1, "pool_size": 2, "latest_ratio": 0.0},
+        "league": {"snapshot_every": 1, "pool_size": 2, "latest_ratio": 0.0, "start_env_steps": 0},
     }
     for key, value in over.items():
         if isinstance(value, dict):
@@ -78,6 +78,31 @@ def test_one_side_learns_against_a_snapshot_and_borrows_from_snapshots(tmp_path)
     for r in rows:
         own = r["attacker/selector/own_trajs"] + r["defender/selector/own_trajs"]
         assert own == r["attacker/charts/episodes"] + r["defender/charts/episodes"]
+
+
+def test_a_league_that_waits_trains_as_no_league_until_its_start(tmp_path):
+    """Until ``league.start_env_steps`` a run trains exactly as with the league off (same
+    rows, update for update); from the first round past it, snapshots and their games."""
+    torch.set_num_threads(1)
+    waits = SerialTrainer(_cfg(league={"start_env_steps": 3_000}), tmp_path / "a", progress=False)
+    off = SerialTrainer(_cfg(league={"enabled": False}), tmp_path / "b", progress=False)
+    rounds = 0
+    while waits.env_steps < 3_000:
+        assert waits.league is None
+        row_w, row_off = waits.train_round(), off.train_round()
+        rounds += 1
+        for key, value in row_off.items():
+            if "seconds" in key or "SPS" in key or key == "time":
+                continue
+            assert row_w[key] == pytest.approx(value, rel=1e-6, abs=1e-8, nan_ok=True), key
+        assert not any(key.startswith("league/") for key in row_w)
+    assert rounds >= 2
+    assert waits.league is not None  # started after the round that crossed 3,000
+    row = waits.train_round()
+    assert row["league/attacker/pool_size"] == 1.0
+    ids = {t.policy_id for ep in waits.collect_round() for t in ep.trajectories.values()}
+    version = waits.algo.version
+    assert ids & {f"attacker@v{version}", f"defender@v{version}"}
 
 
 def test_resume_with_the_league_gives_the_same_next_update(tmp_path):

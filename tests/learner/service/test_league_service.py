@@ -32,7 +32,7 @@ def _cfg(**league):
             "steps_per_round": 1_000,
             "eval_episodes": 0,
             "ppo": {"hidden": 16, "epochs": 1, "minibatch_size": 512},
-            "league": {"snapshot_every": 1, "latest_ratio": 0.0, **league},
+            "league": {"snapshot_every": 1, "latest_ratio": 0.0, "start_env_steps": 0, **league},
             "runtime": {"buffer_rounds": 20.0},
         }
     )
@@ -148,3 +148,33 @@ def test_the_league_state_survives_a_checkpoint(tmp_path):
     assert resumed.league.ratings() == core.league.ratings()
     assert resumed.league.leagues[0].pool() == core.league.leagues[0].pool()
     assert resumed.schedule == core.schedule
+
+
+def test_the_league_starts_after_its_env_steps_and_resumes_so(tmp_path):
+    """Before ``league.start_env_steps`` the run is as without a league (newest against
+    newest, no snapshot sent); from the first round past it the league plays, and a resume
+    on either side of it keeps that."""
+    torch.set_num_threads(1)
+    cfg = _cfg(start_env_steps=2_500)
+    core = _core(tmp_path, cfg)
+    rounds = 0
+    while core.trained_env_steps < 2_500:
+        assert core.league is None
+        _, _, plan, snapshots = _scene(core)
+        assert plan == [] and snapshots == {}  # scenes play newest against newest
+        before = core.state()
+        assert before["league"] is None
+        _round(core)
+        rounds += 1
+    assert rounds >= 2  # rounds of 1,000 env steps: at least two before the league
+    assert core.league is not None
+    early = _core(tmp_path / "early", cfg, state=before)
+    assert early.league is None  # resumed before the start: still waiting
+    _round(core)  # the league's first update takes its first snapshots
+    _, _, plan, snapshots = _scene(core)
+    assert snapshots and {p for seats in plan for p in seats.values() if "@v" in p} == set(
+        snapshots
+    )
+    resumed = _core(tmp_path / "late", cfg, state=core.state())
+    assert resumed.league is not None
+    assert resumed.league.leagues[0].pool() == core.league.leagues[0].pool()
