@@ -4,8 +4,10 @@ the custom resource ``scenes`` and a second node with ``learner`` and ``scenes``
 ``learner`` (not the head, where the job's driver runs: without the resource Ray puts
 such an actor on either node) and spread the scene workers over both nodes.
 
-A third node with ``learner`` and ``scenes`` is where the learner starts again when the node
-that held it (and two scene workers) is SIGKILLed mid-run.
+A third node with ``scenes`` only loses its power mid-run (its scene workers are placed
+again on the others, ``mpo status`` adding up throughout); a third with ``learner`` and
+``scenes`` is where the learner starts again when the node that held it (and two scene
+workers) is SIGKILLed mid-run.
 
 The cluster is this test's own: its own temp dir and ports, so the session's local
 Ray (``ray_session``) and any other Ray on the machine are left alone; no ``ray.init``
@@ -17,12 +19,8 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import shutil
 import socket
 import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -31,202 +29,11 @@ import ray  # noqa: F401  (puts Ray's bundled psutil on the path; no ray.init he
 
 from learner.app.cli.main import main
 from tests.support.helpers import counts_add_up
+from tests.support.local_cluster import TwoNodes
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
-BIN = Path(sys.executable).parent  # the ray and mpo commands of this environment
 SCENES, STEPS = 4, 8_192
-
-
-def _free_ports(n: int) -> list[int]:
-    socks = []
-    try:
-        for _ in range(n):
-            s = socket.socket()
-            s.bind(("127.0.0.1", 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
-
-
-class TwoNodes:
-    """``ray start --head`` and a second ``ray start --address`` on this machine.
-
-    Socket paths must stay under ~107 characters, so the temp dirs are short ones of
-    the system's temp folder, not pytest's ``tmp_path``."""
-
-    def __init__(self) -> None:
-        self.root = Path(tempfile.mkdtemp(prefix="mpo-mn-"))
-        ports = iter(_free_ports(24))  # 2 + 1 + 6 per node: three nodes
-        self.gcs_port, self.dashboard_port = next(ports), next(ports)
-        self.env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-        self.env["RAY_USAGE_STATS_ENABLED"] = "0"
-        self._ports = ports
-
-    @property
-    def dashboard(self) -> str:
-        return f"http://127.0.0.1:{self.dashboard_port}"
-
-    def _node_ports(self) -> list[str]:
-        p = self._ports
-        return [
-            f"--node-manager-port={next(p)}",
-            f"--object-manager-port={next(p)}",
-            f"--runtime-env-agent-port={next(p)}",
-            f"--dashboard-agent-listen-port={next(p)}",
-            f"--dashboard-agent-grpc-port={next(p)}",
-            f"--metrics-export-port={next(p)}",
-        ]
-
-    def _ray(self, *args: str, timeout: float = 90) -> str:
-        done = subprocess.run(
-            [str(BIN / "ray"), *args],
-            cwd=self.root,  # also the job driver's working directory
-            env=self.env,
-            capture_output=True,
-            text=True,
-            timeout=timeout,
-        )
-        assert done.returncode == 0, f"ray {args[0]} failed:\n{done.stdout}\n{done.stderr}"
-        return done.stdout
-
-    COMMON = ("--node-ip-address=127.0.0.1", "--object-store-memory=200000000")
-
-    def start(self) -> None:
-        common = list(self.COMMON)
-        self._ray(
-            "start",
-            "--head",
-            f"--port={self.gcs_port}",
-            "--num-cpus=4",
-            "--resources=" + json.dumps({"scenes": 2}),
-            f"--temp-dir={self.root}",
-            "--include-dashboard=true",
-            "--dashboard-host=127.0.0.1",
-            f"--dashboard-port={self.dashboard_port}",
-            f"--ray-client-server-port={next(self._ports)}",
-            "--disable-usage-stats",
-            *common,
-            *self._node_ports(),
-        )
-        self._ray(
-            "start",
-            f"--address=127.0.0.1:{self.gcs_port}",
-            "--num-cpus=4",
-            "--resources=" + json.dumps({"learner": 1, "scenes": 2}),
-            f"--temp-dir={self.root / 'b'}",
-            "--disable-usage-stats",
-            *common,
-            *self._node_ports(),
-        )
-
-    def add_node(self, name: str, resources: dict[str, float], cpus: int = 4) -> Path:
-        """Another ``ray start --address`` node; its temp dir (which names its processes)."""
-        temp = self.root / name
-        self._ray(
-            "start",
-            f"--address=127.0.0.1:{self.gcs_port}",
-            f"--num-cpus={cpus}",
-            "--resources=" + json.dumps(resources),
-            f"--temp-dir={temp}",
-            "--disable-usage-stats",
-            *self.COMMON,
-            *self._node_ports(),
-        )
-        return temp
-
-    def nodes(self, want: int, timeout: float = 60) -> list[dict]:
-        """The alive nodes (state API over the dashboard), once ``want`` have joined."""
-        deadline = time.monotonic() + timeout
-        while True:
-            out = self._ray("list", "nodes", f"--address={self.dashboard}", "--format=json")
-            nodes = [n for n in json.loads(out) if n["state"] == "ALIVE"]
-            if len(nodes) >= want or time.monotonic() > deadline:
-                return nodes
-            time.sleep(1)
-
-    def processes(self, temp: Path | None = None) -> list:
-        """Every process of this cluster: those naming its temp dir or its GCS port (the
-        Ray client server), and all their descendants (workers rename themselves); with
-        ``temp``, only those of the node with that temp dir (its raylet's workers)."""
-        import psutil
-
-        mine: dict[int, psutil.Process] = {}
-        gcs = f":{self.gcs_port}"
-        for proc in psutil.process_iter(["cmdline"]):
-            try:
-                cmd = " ".join(proc.info["cmdline"] or [])
-                if temp is not None:
-                    hit = f"{temp}/" in cmd or cmd.endswith(str(temp))
-                else:
-                    hit = str(self.root) in cmd or ("ray" in cmd and gcs in cmd)
-                if hit:
-                    mine[proc.pid] = proc
-                    for child in proc.children(recursive=True):
-                        mine[child.pid] = child
-            except psutil.Error:
-                continue
-        mine.pop(os.getpid(), None)
-        return list(mine.values())
-
-    def submit_train(self, *args: str) -> subprocess.Popen:
-        """``ray job submit -- mpo train --address=auto --env=usv ARGS --no-progress`` to this
-        cluster, its output piped."""
-        return subprocess.Popen(
-            [
-                str(BIN / "ray"),
-                "job",
-                "submit",
-                f"--address={self.dashboard}",
-                "--",
-                str(BIN / "mpo"),
-                "train",
-                "--address=auto",
-                "--env=usv",
-                *args,
-                "--no-progress",
-            ],  # fmt: skip
-            cwd=self.root,
-            env=self.env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-
-    def kill_node(self, temp: Path) -> int:
-        """SIGKILL every process of one node (its raylet, agents and workers), as a machine
-        that loses power; how many there were."""
-        import psutil
-
-        procs = self.processes(temp)
-        for proc in procs:
-            with contextlib.suppress(psutil.Error):  # already gone
-                proc.kill()
-        psutil.wait_procs(procs, timeout=10)
-        return len(procs)
-
-    def stop(self) -> list:
-        """End this cluster's processes (SIGTERM, then SIGKILL); returns any survivors."""
-        import psutil
-
-        procs = self.processes()
-        for proc in procs:
-            try:
-                proc.terminate()
-            except psutil.Error:
-                pass
-        _, alive = psutil.wait_procs(procs, timeout=10)
-        for proc in alive:
-            try:
-                proc.kill()
-            except psutil.Error:
-                pass
-        psutil.wait_procs(alive, timeout=5)
-        left = self.processes()
-        shutil.rmtree(self.root, ignore_errors=True)
-        return left
 
 
 @pytest.fixture
@@ -239,17 +46,39 @@ def two_nodes():
         cluster.stop()
 
 
+def _status(run: Path, capsys) -> dict | None:
+    """One reading of ``mpo status --run --json``; None when the learner does not answer."""
+    capsys.readouterr()
+    if not (run / "learner_address").exists() or main(["status", "--run", str(run), "--json"]):
+        return None
+    return json.loads(capsys.readouterr().out)
+
+
 def _live_status(run: Path, job: subprocess.Popen, capsys) -> dict | None:
     """``mpo status --run --json`` of the running job, once every process is placed."""
     while job.poll() is None:
-        if (run / "learner_address").exists():
-            capsys.readouterr()
-            if main(["status", "--run", str(run), "--json"]) == 0:
-                s = json.loads(capsys.readouterr().out)
-                if len(s["placement"]) == SCENES + 1:
-                    return s
+        s = _status(run, capsys)
+        if s is not None and len(s["placement"]) == SCENES + 1:
+            return s
         time.sleep(0.5)
     return None
+
+
+def _wait_env_steps(run: Path, capsys, steps: int) -> None:
+    """Until ``mpo status`` says the run has ``steps`` env steps."""
+    while int((_status(run, capsys) or {}).get("env_steps", 0)) < steps:
+        time.sleep(0.5)
+
+
+@contextlib.contextmanager
+def _ended(submit: subprocess.Popen):
+    """The job's process is ended when the block is left, also by a failed assertion."""
+    try:
+        yield
+    finally:
+        if submit.poll() is None:
+            submit.kill()
+            submit.communicate()
 
 
 def test_learner_on_its_node_and_scenes_on_both(two_nodes, tmp_path, capsys):
@@ -263,13 +92,9 @@ def test_learner_on_its_node_and_scenes_on_both(two_nodes, tmp_path, capsys):
     submit = two_nodes.submit_train(
         f"--steps={STEPS}", f"--scenes={SCENES}", "--eval-episodes=0", f"--out={run}"
     )
-    try:
+    with _ended(submit):
         live = _live_status(run, submit, capsys)
         out, _ = submit.communicate(timeout=150)
-    finally:
-        if submit.poll() is None:
-            submit.kill()
-            submit.communicate()
     wall = time.monotonic() - t0
     assert submit.returncode == 0, out[-4000:]
     print(f"two-node job: {wall:.0f}s from submit to the end")
@@ -330,25 +155,18 @@ def test_a_scene_nodes_death_moves_its_workers_and_status_stays_right(scene_node
         f"--out={run}",
     )  # fmt: skip
     readings, back = [], None
-    try:
+    with _ended(submit):
         live = _live_status(run, submit, capsys)
         assert live is not None, "the job ended before every process was placed"
         on_doomed = sorted(k for k, p in live["placement"].items() if p["node_id"] == doomed)
         assert on_doomed and "learner" not in on_doomed, live["placement"]
         learner_pid = live["placement"]["learner"]["pid"]
-        while True:
-            capsys.readouterr()
-            main(["status", "--run", str(run), "--json"])
-            s = json.loads(capsys.readouterr().out or "{}")
-            if int(s.get("env_steps", 0)) >= steps // 3:
-                break
-            time.sleep(0.5)
+        _wait_env_steps(run, capsys, steps // 3)
         killed = scene_node.kill_node(scene_node.third)
         t_kill = time.monotonic()
         while submit.poll() is None:
-            capsys.readouterr()
-            if main(["status", "--run", str(run), "--json"]) == 0:
-                s = json.loads(capsys.readouterr().out)
+            s = _status(run, capsys)
+            if s is not None:
                 readings.append(s)
                 scenes = {k: p for k, p in s["placement"].items() if k != "learner"}
                 if (
@@ -359,10 +177,6 @@ def test_a_scene_nodes_death_moves_its_workers_and_status_stays_right(scene_node
                     back = time.monotonic() - t_kill
             time.sleep(0.3)
         out, _ = submit.communicate(timeout=240)
-    finally:
-        if submit.poll() is None:
-            submit.kill()
-            submit.communicate()
     assert submit.returncode == 0, out[-4000:]
     print(f"scene node ({killed} processes, {on_doomed}) killed; mpo status showed every "
           f"worker placed again {back:.1f} s later ({len(readings)} readings)")  # fmt: skip
@@ -421,36 +235,25 @@ def test_the_learners_node_dies_and_the_run_goes_on(three_nodes, tmp_path, capsy
         f"--config={config}",
         f"--out={run}",
     )
-    try:
+    with _ended(submit):
         live = _live_status(run, submit, capsys)
         assert live is not None, "the job ended before every process was placed"
         learner_node = live["placement"]["learner"]["node_id"]
         pid = live["placement"]["learner"]["pid"]
         pids = {k: {p.pid for p in three_nodes.processes(t)} for k, t in temps.items()}
         doomed = next(k for k in pids if int(pid) in pids[k])
-        while True:  # a few checkpoints in
-            capsys.readouterr()
-            main(["status", "--run", str(run), "--json"])
-            s = json.loads(capsys.readouterr().out or "{}")
-            if int(s.get("env_steps", 0)) >= steps // 3:
-                break
-            time.sleep(0.5)
+        _wait_env_steps(run, capsys, steps // 3)  # a few checkpoints in
         killed = three_nodes.kill_node(temps[doomed])
         t_kill = time.monotonic()
         moved = None
         while submit.poll() is None and moved is None:
-            capsys.readouterr()
-            if main(["status", "--run", str(run), "--json"]) == 0:
-                s = json.loads(capsys.readouterr().out)
+            s = _status(run, capsys)
+            if s is not None:
                 where = s["placement"].get("learner", {}).get("node_id")
                 if where and where != learner_node:
                     moved = time.monotonic() - t_kill
             time.sleep(0.2)
         out, _ = submit.communicate(timeout=240)
-    finally:
-        if submit.poll() is None:
-            submit.kill()
-            submit.communicate()
     assert submit.returncode == 0, out[-4000:]
     print(f"node {doomed} ({killed} processes) killed; mpo status saw the learner elsewhere "
           f"{moved:.1f} s later")  # fmt: skip
