@@ -51,7 +51,7 @@ sys.path.insert(0, str(ROOT))  # tests.support.local_cluster, when run as a scri
 
 from learner.contract.client import ADDRESS_FILE, OPERATOR_TOKEN_FILE, LearnerClient  # noqa: E402
 from learner.eval.matchup import wilson  # noqa: E402
-from tests.support.local_cluster import TwoNodes  # noqa: E402
+from tests.support.local_cluster import TwoNodes, three_nodes  # noqa: E402
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "chaos.json"
 SCENES = 4
@@ -252,21 +252,11 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("undisturbed", "disturbed"):
         if name == "undisturbed" and args.skip_undisturbed:
             continue
-        cluster = TwoNodes()
-        cluster.env.update(
-            RAY_health_check_period_ms="1000",
-            RAY_health_check_failure_threshold="3",
-            RAY_raylet_start_wait_time_s="120",
-        )
-        try:
-            cluster.start()
-            cluster.third = cluster.add_node("c", {"learner": 1, "scenes": 2})
+        with three_nodes("c", {"learner": 1, "scenes": 2}) as cluster:
             print(f"{name}: {args.minutes:g} min" + (f", {len(faults)} faults" if faults else ""))
             summary = one_run(args, cluster, work / name, faults if name == "disturbed" else [])
-        finally:
-            left = cluster.stop()
-        results[name] = accounting(summary)
-        results[name]["processes_left"] = len(left)
+            results[name] = accounting(summary)
+            results[name]["processes_left"] = len(cluster.stop())
     results["recovery"] = recovery_table(faults)
     results["setup"] = {
         "minutes": args.minutes,
@@ -293,11 +283,11 @@ def print_table(results: dict) -> None:
         mx = "-" if r["max_s"] is None else f"{r['max_s']:.1f}"
         print(f"{kind:<10}{r['injected']:>9}{r['recovered']:>10}{med:>10}{mx:>8}")
     runs = [n for n in ("undisturbed", "disturbed") if n in results]
-    print(f"\n{'':<30}" + "".join(f"{n:>14}" for n in runs))
+    print(f"\n{'':<30}" + "".join(f"{n:>22}" for n in runs))
     keys = ("env_steps", "episodes_received", "identity_holds", "episodes_lost",
             "episodes_stale", "learner_restarts", "env_steps_lost_at_restarts")  # fmt: skip
     for key in keys:
-        print(f"{key:<30}" + "".join(f"{str(results[n][key]):>14}" for n in runs))
+        print(f"{key:<30}" + "".join(f"{str(results[n][key]):>22}" for n in runs))
     for agent in results[runs[-1]]["eval"]:
         cells = []
         for n in runs:

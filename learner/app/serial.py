@@ -31,7 +31,7 @@ from learner.contract.problem import build_problem, opponent_pool
 from learner.contract.runner import SceneRunner, collect
 from learner.contract.stats import round_stats
 from learner.service.league_play import league_waits, make_league
-from learner.service.rundir import RunDir
+from learner.service.rundir import RunDir, checkpoint_due
 from learner.service.warm_start import warm_start
 
 
@@ -61,6 +61,7 @@ class SerialTrainer:
         ]
         self.league = make_league(cfg, self.problem.mapping)
         self._league_due = league_waits(cfg, 0)  # made in _start_league when due
+        self._checkpointed = time.monotonic()  # when the last checkpoint was written
         self.schedule = TrainSchedule.new(cfg.steps, cfg.time_limit)
         self.env_steps = 0
         self.episodes = 0
@@ -114,6 +115,7 @@ class SerialTrainer:
 
     def checkpoint(self) -> None:
         self.run.save_checkpoint(self.state(), self.algo.version)
+        self._checkpointed = time.monotonic()
 
     def _start_league(self) -> None:
         """The league, once the run has trained ``league.start_env_steps``."""
@@ -186,7 +188,9 @@ class SerialTrainer:
                 row = self.train_round()
                 bar.update(min(self.env_steps, self.cfg.steps) - bar.n)
                 bar.set_postfix_str(progress_text(row), refresh=False)
-                if self.rounds % self.cfg.checkpoint_every == 0:
+                since = time.monotonic() - self._checkpointed
+                cfg = self.cfg
+                if checkpoint_due(self.rounds, cfg.checkpoint_every, since, cfg.checkpoint_seconds):
                     self.checkpoint()
         finally:
             bar.close()

@@ -344,7 +344,10 @@ class TrainConfig:
     # scripted players, rendered with its HUD, to TensorBoard as eval/<agent>/video
     # (an animated GIF in the Images tab, in the run tb/videos)
     video_every: int = 0
-    checkpoint_every: int = 10  # rounds between checkpoints (and one at the end)
+    checkpoint_every: int = 10  # rounds between checkpoints (and one at the end; 0: none)
+    # also a checkpoint once this many seconds have passed since the last one (0: by rounds
+    # only): bounds in wall-clock the training a learner's restart loses
+    checkpoint_seconds: float = 0.0
     ppo: PPOConfig = field(default_factory=PPOConfig)
     selector: SelectorConfig = field(default_factory=SelectorConfig)
     league: LeagueConfig = field(default_factory=LeagueConfig)
@@ -374,6 +377,7 @@ class TrainConfig:
             _non_negative(name, getattr(self, name))
         _in_unit("scripted_opponents", self.scripted_opponents)
         _non_negative("time_limit", self.time_limit)
+        _non_negative("checkpoint_seconds", self.checkpoint_seconds)
         _positive("eval_every_episodes", self.eval_every_episodes)
         if self.scripted_opponents > 0 and self.algo == "maddpg":
             raise ConfigError(

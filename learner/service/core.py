@@ -35,7 +35,7 @@ from learner.service import records
 from learner.service.credits import CreditLedger
 from learner.service.league_play import league_waits, make_league
 from learner.service.records import MetricsSink, NoMetrics, WorkerRecord, removal_record
-from learner.service.rundir import RunDir
+from learner.service.rundir import RunDir, checkpoint_due
 from learner.service.validate import Rejected, block_fits, validate_episode
 
 log = logging.getLogger(__name__)
@@ -92,6 +92,8 @@ class LearnerCore:
         self._league_due = league_waits(cfg, 0)  # made in _start_league when due
         self._eval_row: dict[str, Any] = {}  # the driver's evaluation, for the next row
         self._training = 0  # episodes of the round being trained (status' identity)
+        self._checkpointed = time.monotonic()  # when the last checkpoint was written
+        self._checkpoint_seconds: float | None = None  # how long it took, for the next row
         if state is not None:
             self._restore(state)
         self.publish()
@@ -339,6 +341,9 @@ class LearnerCore:
                 stats.update(self.league.stats())
             stats.update(self._eval_row)
             self._eval_row = {}
+            if self._checkpoint_seconds is not None:
+                stats["charts/checkpoint_seconds"] = self._checkpoint_seconds
+                self._checkpoint_seconds = None
             self.counts["trained"] += len(episodes)
             self._training = 0
             self.trained_env_steps += steps
@@ -364,7 +369,11 @@ class LearnerCore:
         if not ingest_only:
             self.run.log(row)
             self.publish()
-            if self.rounds % self.cfg.checkpoint_every == 0 or self.done:
+            since = time.monotonic() - self._checkpointed
+            cfg = self.cfg
+            if self.done or checkpoint_due(
+                self.rounds, cfg.checkpoint_every, since, cfg.checkpoint_seconds
+            ):
                 self.checkpoint()
         elif self.done:
             self.publish()  # tell the workers the run is over
@@ -485,7 +494,14 @@ class LearnerCore:
             }
 
     def checkpoint(self):
-        return self.run.save_checkpoint(self.state(), self.algo.version)
+        """Save the run's state; its seconds go into the next row
+        (``charts/checkpoint_seconds``)."""
+        t0 = time.monotonic()
+        path = self.run.save_checkpoint(self.state(), self.algo.version)
+        self._checkpointed = time.monotonic()
+        with self._lock:
+            self._checkpoint_seconds = self._checkpointed - t0
+        return path
 
     def _restore(self, state: dict[str, Any]) -> None:
         self.algo.load_state_dict(state["algo"])

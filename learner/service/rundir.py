@@ -96,6 +96,8 @@ class RunDir:
 
     # -- checkpoints ----------------------------------------------------------
     def save_checkpoint(self, state: dict[str, Any], version: int, keep: int = 3) -> Path:
+        """Write ``state`` as ``ckpt-<version>.pt`` and as the latest; the ``keep`` newest
+        numbered ones stay."""
         path = self.ckpt_dir / f"ckpt-{version:06d}.pt"
         atomic_torch_save(state, path)
         atomic_torch_save(state, self.ckpt_dir / LATEST)
@@ -213,3 +215,10 @@ def _jsonable(value: Any) -> Any:
     if hasattr(value, "item"):
         return _jsonable(value.item())
     return value
+
+
+def checkpoint_due(rounds: int, every: int, since: float, seconds: float) -> bool:
+    """Whether a checkpoint is due after round ``rounds``: every ``every`` rounds (0:
+    never by rounds), or once ``since`` seconds have passed since the last checkpoint when
+    ``seconds`` > 0 (``checkpoint_every``, ``checkpoint_seconds``)."""
+    return (every > 0 and rounds % every == 0) or (seconds > 0 and since >= seconds)

@@ -214,3 +214,19 @@ class TwoNodes:
         left = self.processes()
         shutil.rmtree(self.root, ignore_errors=True)
         return left
+
+
+@contextlib.contextmanager
+def three_nodes(name: str, resources: dict[str, float], cpus: int = 4):
+    """The two nodes and a third, ``name`` with ``resources`` (``cluster.third``: its temp
+    dir), and the GCS's health checks every second, so that a dead node is known in a few
+    seconds (Ray's defaults: every 3 s, 5 failures); ended when the block is left."""
+    cluster = TwoNodes()
+    cluster.env.update(RAY_health_check_period_ms="1000", RAY_health_check_failure_threshold="3")
+    cluster.env["RAY_raylet_start_wait_time_s"] = "120"  # three raylets on 2 busy cores
+    try:
+        cluster.start()
+        cluster.third = cluster.add_node(name, resources, cpus=cpus)
+        yield cluster
+    finally:
+        cluster.stop()

@@ -1,8 +1,8 @@
-"""A real two-node Ray cluster on one machine, started with ``ray start``: a head with
-the custom resource ``scenes`` and a second node with ``learner`` and ``scenes``.
+"""A real Ray cluster of three nodes on one machine, started with ``ray start``: a head with
+the custom resource ``scenes``, a second node with ``learner`` and ``scenes``, and a third.
 ``ray job submit -- mpo train --address auto`` must put the learner on the node with
 ``learner`` (not the head, where the job's driver runs: without the resource Ray puts
-such an actor on either node) and spread the scene workers over both nodes.
+such an actor on either node) and spread the scene workers over the nodes.
 
 A third node with ``scenes`` only loses its power mid-run (its scene workers are placed
 again on the others, ``mpo status`` adding up throughout); a third with ``learner`` and
@@ -29,21 +29,11 @@ import ray  # noqa: F401  (puts Ray's bundled psutil on the path; no ray.init he
 
 from learner.app.cli.main import main
 from tests.support.helpers import counts_add_up
-from tests.support.local_cluster import TwoNodes
+from tests.support.local_cluster import three_nodes
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
-SCENES, STEPS = 4, 8_192
-
-
-@pytest.fixture
-def two_nodes():
-    cluster = TwoNodes()
-    try:
-        cluster.start()
-        yield cluster
-    finally:
-        cluster.stop()
+SCENES = 4
 
 
 def _status(run: Path, capsys) -> dict | None:
@@ -81,66 +71,25 @@ def _ended(submit: subprocess.Popen):
             submit.communicate()
 
 
-def test_learner_on_its_node_and_scenes_on_both(two_nodes, tmp_path, capsys):
-    nodes = two_nodes.nodes(want=2)
-    assert len(nodes) == 2, nodes
+@pytest.fixture
+def scene_node():
+    """The two nodes and a third with ``scenes`` only (no learner)."""
+    with three_nodes("d", {"scenes": 2}, cpus=2) as cluster:
+        yield cluster
+
+
+def test_learner_on_its_node_and_a_scene_nodes_death(scene_node, tmp_path, capsys):
+    """``ray job submit -- mpo train``: the learner on the node with ``learner``, the scene
+    workers spread over the nodes. Then every process of the node that holds scene workers
+    only is SIGKILLed mid run: Ray places its workers again on the nodes left, the learner
+    goes on untouched, ``mpo status`` adds up at every reading and shows every worker placed
+    off the dead node within seconds, and the episodes the dead workers had in flight are
+    counted lost."""
+    nodes = scene_node.nodes(want=3)
+    assert len(nodes) == 3, nodes
     head = next(n["node_id"] for n in nodes if n["is_head_node"])
     learner_node = next(n["node_id"] for n in nodes if "learner" in n["resources_total"])
     assert learner_node != head
-    run = tmp_path / "run"
-    t0 = time.monotonic()
-    submit = two_nodes.submit_train(
-        f"--steps={STEPS}", f"--scenes={SCENES}", "--eval-episodes=0", f"--out={run}"
-    )
-    with _ended(submit):
-        live = _live_status(run, submit, capsys)
-        out, _ = submit.communicate(timeout=150)
-    wall = time.monotonic() - t0
-    assert submit.returncode == 0, out[-4000:]
-    print(f"two-node job: {wall:.0f}s from submit to the end")
-
-    summary = json.loads((run / "summary.json").read_text())
-    placement = summary["placement"]
-    assert placement["learner"]["node_id"] == learner_node
-    scenes = {f"scene-{i}": placement[f"scene-{i}"]["node_id"] for i in range(SCENES)}
-    assert set(scenes.values()) == {head, learner_node}, scenes  # SPREAD: both nodes
-    # four processes of their own, on this machine
-    assert len({placement[f"scene-{i}"]["pid"] for i in range(SCENES)}) == SCENES
-    assert {p["hostname"] for p in placement.values()} == {socket.gethostname()}
-    assert summary["env_steps"] >= STEPS
-    assert sorted(summary["workers"]) == sorted(scenes)
-    assert all(w["episodes"] > 0 for w in summary["workers"].values())
-    counts = {**summary["counts"]}
-    assert counts_add_up(counts) and counts["episodes_lost"] == 0
-    # the live status told the same, while the job ran
-    assert live is not None, "mpo status never showed every process placed"
-    assert live["placement"]["learner"]["node_id"] == learner_node
-    assert {live["placement"][k]["node_id"] for k in scenes} == {head, learner_node}
-
-    assert two_nodes.stop() == []  # no process of the cluster is left
-
-
-@pytest.fixture
-def scene_node():
-    """The two nodes and a third with ``scenes`` only (no learner), fast health checks."""
-    cluster = TwoNodes()
-    cluster.env.update(RAY_health_check_period_ms="1000", RAY_health_check_failure_threshold="3")
-    cluster.env["RAY_raylet_start_wait_time_s"] = "120"
-    try:
-        cluster.start()
-        cluster.third = cluster.add_node("d", {"scenes": 2}, cpus=2)
-        yield cluster
-    finally:
-        cluster.stop()
-
-
-def test_a_scene_nodes_death_moves_its_workers_and_status_stays_right(scene_node, tmp_path, capsys):
-    """SIGKILL every process of a node that holds scene workers only, mid run: Ray places its
-    workers again on the nodes left, the learner goes on untouched, ``mpo status`` adds up
-    at every reading and shows every worker placed off the dead node within seconds, and
-    the summary counts the episodes the dead workers had in flight as lost."""
-    nodes = scene_node.nodes(want=3)
-    assert len(nodes) == 3, nodes
     doomed = next(
         n["node_id"]
         for n in nodes
@@ -158,8 +107,14 @@ def test_a_scene_nodes_death_moves_its_workers_and_status_stays_right(scene_node
     with _ended(submit):
         live = _live_status(run, submit, capsys)
         assert live is not None, "the job ended before every process was placed"
-        on_doomed = sorted(k for k, p in live["placement"].items() if p["node_id"] == doomed)
-        assert on_doomed and "learner" not in on_doomed, live["placement"]
+        placed = live["placement"]
+        assert placed["learner"]["node_id"] == learner_node
+        scene_ids = [f"scene-{i}" for i in range(SCENES)]
+        assert len({placed[k]["node_id"] for k in scene_ids}) >= 2, placed  # SPREAD
+        assert len({placed[k]["pid"] for k in scene_ids}) == SCENES  # processes of their own
+        assert {p["hostname"] for p in placed.values()} == {socket.gethostname()}
+        on_doomed = sorted(k for k, p in placed.items() if p["node_id"] == doomed)
+        assert on_doomed and "learner" not in on_doomed, placed
         learner_pid = live["placement"]["learner"]["pid"]
         _wait_env_steps(run, capsys, steps // 3)
         killed = scene_node.kill_node(scene_node.third)
@@ -186,7 +141,10 @@ def test_a_scene_nodes_death_moves_its_workers_and_status_stays_right(scene_node
     summary = json.loads((run / "summary.json").read_text())
     assert summary.get("learner_restarts", []) == []
     placement = summary["placement"]
-    assert all(placement[f"scene-{i}"]["node_id"] != doomed for i in range(SCENES))
+    assert placement["learner"]["node_id"] == learner_node
+    assert all(placement[k]["node_id"] != doomed for k in scene_ids)
+    assert sorted(summary["workers"]) == scene_ids
+    assert all(w["episodes"] > 0 for w in summary["workers"].values())
     learner_view = {w["worker_id"]: w for w in readings[-1]["workers"]}
     for worker in on_doomed:  # the learner saw a new process of each
         assert learner_view[worker]["restarts"] >= 1, learner_view[worker]
@@ -199,36 +157,28 @@ def test_a_scene_nodes_death_moves_its_workers_and_status_stays_right(scene_node
 
 
 @pytest.fixture
-def three_nodes():
-    """The two nodes, a third with ``learner`` and ``scenes`` too (where a learner whose node
-    died can start again), and the GCS's health checks every second, so that a dead node is
-    known in a few seconds (Ray's defaults: every 3 s, 5 failures)."""
-    cluster = TwoNodes()
-    cluster.env.update(RAY_health_check_period_ms="1000", RAY_health_check_failure_threshold="3")
-    cluster.env["RAY_raylet_start_wait_time_s"] = "120"  # three raylets on 2 busy cores
-    try:
-        cluster.start()
-        cluster.third = cluster.add_node("c", {"learner": 1, "scenes": 2})
+def learner_nodes():
+    """The two nodes and a third with ``learner`` and ``scenes`` too, where a learner whose
+    node died can start again."""
+    with three_nodes("c", {"learner": 1, "scenes": 2}) as cluster:
         yield cluster
-    finally:
-        cluster.stop()
 
 
-def test_the_learners_node_dies_and_the_run_goes_on(three_nodes, tmp_path, capsys):
+def test_the_learners_node_dies_and_the_run_goes_on(learner_nodes, tmp_path, capsys):
     """SIGKILL every process of the node that holds the learner and two scene workers, mid
     run: the driver starts the learner again on the other node with ``learner``, from its
     last checkpoint; Ray places the two scene workers again on the nodes left; the run
     reaches its budget, its counts add up, and at most one checkpoint interval is lost."""
-    nodes = three_nodes.nodes(want=3)
+    nodes = learner_nodes.nodes(want=3)
     assert len(nodes) == 3, nodes
-    temps = {"b": three_nodes.root / "b", "c": three_nodes.third}
+    temps = {"b": learner_nodes.root / "b", "c": learner_nodes.third}
     run = tmp_path / "run"
     steps, per_round, every = 60_000, 2_048, 2
     config = tmp_path / "config.yaml"
     config.write_text(
         json.dumps({"steps_per_round": per_round, "checkpoint_every": every, "eval_every": 0})
     )
-    submit = three_nodes.submit_train(
+    submit = learner_nodes.submit_train(
         f"--steps={steps}",
         f"--scenes={SCENES}",
         "--eval-episodes=0",
@@ -240,10 +190,10 @@ def test_the_learners_node_dies_and_the_run_goes_on(three_nodes, tmp_path, capsy
         assert live is not None, "the job ended before every process was placed"
         learner_node = live["placement"]["learner"]["node_id"]
         pid = live["placement"]["learner"]["pid"]
-        pids = {k: {p.pid for p in three_nodes.processes(t)} for k, t in temps.items()}
+        pids = {k: {p.pid for p in learner_nodes.processes(t)} for k, t in temps.items()}
         doomed = next(k for k in pids if int(pid) in pids[k])
         _wait_env_steps(run, capsys, steps // 3)  # a few checkpoints in
-        killed = three_nodes.kill_node(temps[doomed])
+        killed = learner_nodes.kill_node(temps[doomed])
         t_kill = time.monotonic()
         moved = None
         while submit.poll() is None and moved is None:
@@ -271,4 +221,4 @@ def test_the_learners_node_dies_and_the_run_goes_on(three_nodes, tmp_path, capsy
     assert {placement[f"scene-{i}"]["node_id"] for i in range(SCENES)} <= survivors
     assert summary["env_steps"] >= steps
     assert counts_add_up({**summary["counts"]})
-    assert three_nodes.stop() == []
+    assert learner_nodes.stop() == []
