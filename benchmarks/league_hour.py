@@ -3,6 +3,8 @@ an hour, then evaluated against the scripted players, whose success rates are th
 
     python benchmarks/league_hour.py                         # pure self-play league
     python benchmarks/league_hour.py --scripted-ratio 0.2    # scripted players mixed in
+    python benchmarks/league_hour.py --no-league             # the control: newest vs newest
+    python benchmarks/league_hour.py --league-start 0        # the league from the first step
 
 Runs ``mpo train --steps N --time-limit SECONDS --eval-episodes E`` from the repository root
 (everything else at its defaults), then reads the run's ``summary.json`` (the final
@@ -38,12 +40,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=1000, help="final evaluation, per side")
     parser.add_argument("--scripted-ratio", type=float, default=0.0, help="league.scripted_ratio")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-league", action="store_true", help="league.enabled: false")
+    parser.add_argument(
+        "--league-start", type=int, default=None, help="league.start_env_steps (default: its)"
+    )
     parser.add_argument("--run", type=Path, default=Path("runs/bench-league-hour"))
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = parser.parse_args(argv)
 
+    league = {"scripted_ratio": args.scripted_ratio}
+    if args.no_league:
+        league = {"enabled": False}
+    elif args.league_start is not None:
+        league["start_env_steps"] = args.league_start
+    settings = "league: {" + ", ".join(f"{k}: {str(v).lower()}" for k, v in league.items()) + "}"
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
-        f.write(f"league: {{scripted_ratio: {args.scripted_ratio}}}\n")
+        f.write(settings + "\n")
     cmd = [
         sys.executable, "-m", "learner", "train",
         "--steps", str(args.steps),
@@ -61,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = [json.loads(line) for line in (args.run / "metrics.jsonl").read_text().splitlines()]
     result = {
         "command": " ".join(cmd[1:]).replace(f.name, "league.yaml"),
-        "config": f"league.yaml: {{league: {{scripted_ratio: {args.scripted_ratio}}}}}",
+        "config": f"league.yaml: {{{settings}}}",
+        "league": league,
         "env_version": envs.make("usv").metadata.get("version"),
         "scripted_ratio": args.scripted_ratio,
         "wall_seconds_total": total,
