@@ -233,13 +233,14 @@ def stage_figures(exp: dict[str, Any], runs: list[Run], out: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("experiment", help="usv_methods, usv_scenes, soccer_methods, soccer_scenes")
+    known = ", ".join(sorted(p.stem for p in HERE.glob("*.yaml")))
+    parser.add_argument("experiment", help=f"the experiment file's name: {known}")
     parser.add_argument("--stage", choices=(*STAGES, "all"), default="all")
     parser.add_argument(
         "--budget",
         type=float,
         default=1.0,
-        help="multiply every run's env-step budget (default 1: ~1 h here)",
+        help="multiply every run's env-step budget (default 1: the experiment file's)",
     )
     parser.add_argument("--jobs", type=int, default=1, help="runs trained at once")
     parser.add_argument(
