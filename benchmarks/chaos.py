@@ -6,7 +6,7 @@ undisturbed run of the same seed and budget.
     python benchmarks/chaos.py --minutes 3 --scene-kills 2  # a quick look
 
 Run it from the repository root (the project installed). The cluster is its own, started
-with ``ray start`` on this machine (``tests/support/local_cluster.py``, its own temp dirs
+with ``ray start`` on this machine (``benchmarks/local_cluster.py``, its own temp dirs
 and ports, ended by PID at the end): a head (resource ``scenes``: 2, where the job's driver
 runs), and nodes ``b`` and ``c`` (``learner``: 1, ``scenes``: 2 each). Both runs are
 ``ray job submit -- mpo train --address auto --time-limit SECONDS --eval-episodes E`` with
@@ -46,12 +46,12 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # tests.support.local_cluster, when run as a script
+from local_cluster import TwoNodes, three_nodes
 
-from learner.contract.client import ADDRESS_FILE, OPERATOR_TOKEN_FILE, LearnerClient  # noqa: E402
-from learner.eval.matchup import wilson  # noqa: E402
-from tests.support.local_cluster import TwoNodes, three_nodes  # noqa: E402
+from learner.contract.client import ADDRESS_FILE, OPERATOR_TOKEN_FILE, LearnerClient
+from learner.eval.matchup import wilson
+
+ROOT = Path(__file__).resolve().parents[1]
 
 DEFAULT_OUT = Path(__file__).resolve().parent / "results" / "chaos.json"
 SCENES = 4

@@ -2,8 +2,8 @@
 and ``ray start --address`` nodes, each with its own temp dir and ports, so that any other
 Ray on the machine is left alone. No ``ray stop`` (which stops every Ray on the machine):
 ``stop`` ends exactly this cluster's processes, and ``kill_node`` SIGKILLs one node's, as a
-machine that loses power. Used by ``tests/learner/app/test_multinode.py`` and
-``benchmarks/chaos.py``.
+machine that loses power. Used by ``benchmarks/chaos.py`` (imported by name, beside it)
+and ``tests/learner/app/test_multinode.py``.
 """
 
 from __future__ import annotations
