@@ -99,15 +99,15 @@ class Watch:
             "episodes": {w.worker_id: w.episodes for w in s.workers},
         }
 
-    def wait(self, check, timeout: float, every: float = 0.25) -> tuple[float | None, dict | None]:
-        """Seconds until ``check(status)`` holds (None after ``timeout``), and that status."""
+    def wait(self, check, timeout: float, every: float = 0.25) -> float | None:
+        """Seconds until ``check(status)`` holds (None after ``timeout``)."""
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout:
             s = self.status()
             if s is not None and check(s):
-                return time.monotonic() - t0, s
+                return time.monotonic() - t0
             time.sleep(every)
-        return None, None
+        return None
 
 
 def node_of(cluster: TwoNodes, pid: int, temps: dict[str, Path]) -> str | None:
@@ -131,13 +131,11 @@ def inject(fault: dict, watch: Watch, cluster: TwoNodes, temps: dict, rng, timeo
         pid = place[worker][1]
         os.kill(pid, signal.SIGKILL)
         fault.update(target=worker, pid=pid)
-        seconds, _ = watch.wait(
-            lambda s: s["placement"].get(worker, (None, pid))[1] != pid, timeout
-        )
+        seconds = watch.wait(lambda s: s["placement"].get(worker, (None, pid))[1] != pid, timeout)
     elif fault["kind"] == "learner":
         os.kill(learner_pid, signal.SIGKILL)
         fault.update(target="learner", pid=learner_pid)
-        seconds, _ = watch.wait(lambda s: s["placement"]["learner"][1] != learner_pid, timeout)
+        seconds = watch.wait(lambda s: s["placement"]["learner"][1] != learner_pid, timeout)
     else:
         name = node_of(cluster, learner_pid, temps)
         if name is None:
@@ -152,7 +150,7 @@ def inject(fault: dict, watch: Watch, cluster: TwoNodes, temps: dict, rng, timeo
             off = all(node != learner_node for node, _ in scenes)
             return s["placement"]["learner"][0] != learner_node and off and len(scenes) >= SCENES
 
-        seconds, _ = watch.wait(moved, timeout)
+        seconds = watch.wait(moved, timeout)
     fault["recovery_seconds"] = None if seconds is None else round(seconds, 1)
 
 
@@ -169,7 +167,7 @@ def one_run(args, cluster: TwoNodes, run: Path, faults: list[dict]) -> dict:
     watch, temps = Watch(run), {"b": cluster.root / "b", "c": cluster.third}
     rng = random.Random(args.seed + 1)
     try:
-        up, _ = watch.wait(lambda s: len(s["placement"]) == SCENES + 1, 300)
+        up = watch.wait(lambda s: len(s["placement"]) == SCENES + 1, 300)
         if up is None:
             raise SystemExit("chaos: the run never placed every process")
         t0 = time.monotonic()

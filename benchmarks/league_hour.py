@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         league = {"enabled": False}
     elif args.league_start is not None:
         league["start_env_steps"] = args.league_start
-    settings = "league: {" + ", ".join(f"{k}: {str(v).lower()}" for k, v in league.items()) + "}"
+    settings = json.dumps({"league": league})  # JSON is YAML
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write(settings + "\n")
     cmd = [
@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = [json.loads(line) for line in (args.run / "metrics.jsonl").read_text().splitlines()]
     result = {
         "command": " ".join(cmd[1:]).replace(f.name, "league.yaml"),
-        "config": f"league.yaml: {{{settings}}}",
+        "config": f"league.yaml: {settings}",
         "league": league,
         "env_version": envs.make("usv").metadata.get("version"),
         "scripted_ratio": args.scripted_ratio,

@@ -200,16 +200,12 @@ class TwoNodes:
 
         procs = self.processes()
         for proc in procs:
-            try:
+            with contextlib.suppress(psutil.Error):  # already gone
                 proc.terminate()
-            except psutil.Error:
-                pass
         _, alive = psutil.wait_procs(procs, timeout=10)
         for proc in alive:
-            try:
+            with contextlib.suppress(psutil.Error):
                 proc.kill()
-            except psutil.Error:
-                pass
         psutil.wait_procs(alive, timeout=5)
         left = self.processes()
         shutil.rmtree(self.root, ignore_errors=True)

@@ -165,17 +165,20 @@ class LeaguePlay:
             league.load_state_dict(s)
 
 
+def _league_on(cfg: TrainConfig) -> bool:
+    return cfg.league.enabled and cfg.algo != "maddpg"
+
+
 def league_waits(cfg: TrainConfig, env_steps: int) -> bool:
     """Whether the run's league is on but has not started at ``env_steps`` trained
     (``league.start_env_steps``): ``make_league`` is then asked again later."""
-    on = cfg.league.enabled and cfg.algo != "maddpg"
-    return on and env_steps < cfg.league.start_env_steps
+    return _league_on(cfg) and env_steps < cfg.league.start_env_steps
 
 
 def make_league(cfg: TrainConfig, mapping: PolicyMapping, env_steps: int = 0) -> LeaguePlay | None:
     """The run's league at ``env_steps`` trained, or None: off in the config, maddpg, not
     started yet (``league_waits``), or no two sides to set apart."""
-    if not cfg.league.enabled or cfg.algo == "maddpg" or league_waits(cfg, env_steps):
+    if not _league_on(cfg) or env_steps < cfg.league.start_env_steps:
         return None
     factory = scripted_factory(cfg)
     if cfg.league.scripted_ratio > 0 and factory is None:
