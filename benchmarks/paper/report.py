@@ -204,6 +204,15 @@ def crossplay_done(path: Path, first: dict[str, Any], episodes: int) -> bool:
     return True
 
 
+def trained_env_steps(run) -> int:
+    """The env steps ``run`` trained (its ``summary.json``), or its planned budget before it
+    has one: a run with a wall-clock budget stops short of its plan."""
+    summary = Path(run.path) / "summary.json"
+    if summary.exists():
+        return int(json.loads(summary.read_text())["env_steps"])
+    return int(run.config["steps"])
+
+
 def _pct(s: dict[str, Any]) -> str:
     lo, hi = s["ci95"]
     return f"{100 * s['success_rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
@@ -221,7 +230,8 @@ def eval_markdown(exp: dict[str, Any], summary: dict[str, Any], runs: list) -> s
     ]
     for r in runs:
         res = summary["runs"][r.label]
-        lines.append(f"| {r.label} | {r.config['steps']:,} | {_pct(res[row])} | {_pct(res[col])} |")
+        steps = f"{trained_env_steps(r):,}"
+        lines.append(f"| {r.label} | {steps} | {_pct(res[row])} | {_pct(res[col])} |")
     s = summary["scripted"]
     lines.append(f"| scripted pair | - | {_pct(s[row])} | {_pct(s[col])} |")
     lines += [
@@ -243,7 +253,9 @@ def eval_markdown(exp: dict[str, Any], summary: dict[str, Any], runs: list) -> s
         lines += [
             "",
             f"{base} minus each group, in points: the pooled episodes (Wald 95 % interval), "
-            "and the seed means (bootstrap over seeds, 95 %):",
+            "and the seed means (bootstrap over seeds, 95 %). The pooled interval counts "
+            "every episode as independent; the seeds play the same start states and "
+            "differ from each other by more than that, so read the seeds' interval:",
             "",
             f"| {base} minus | {row} pooled | {row} seeds | {col} pooled | {col} seeds |",
             "|---|---|---|---|---|",

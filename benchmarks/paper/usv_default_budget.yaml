@@ -20,6 +20,9 @@ methods:
   no-selector-no-league: {algo: mpo, selector: {enabled: false}, league: {enabled: false}}
   ippo: {algo: ippo, league: {enabled: false}}                      # local critic, no selector
   maddpg: {algo: maddpg, wallclock_of: no-league}                   # no-league's wall-clock
+  # without the league the selector has no donor (it trains as no-selector-no-league);
+  # readings of it that act on a policy's own trajectories:
+  sil-no-league: {algo: mpo, selector: {mode: sil}, league: {enabled: false}}  # self-imitation
 scenes: [auto]
 seeds: [0, 1, 2, 3, 4]
 steps: 3000000

@@ -212,3 +212,20 @@ def test_the_differences_table_gives_the_first_method_minus_each_other(monkeypat
     blo, bhi = d["x"]["seed_bootstrap_ci95"]
     assert 0.05 <= blo <= 0.2 <= bhi <= 0.35
     assert d["y"]["pooled"] == 0 and d["y"]["seed_bootstrap_ci95"] == [0.0, 0.0]
+
+
+def test_the_eval_table_gives_the_env_steps_a_run_trained(tmp_path, monkeypatch):
+    """A run with a wall-clock budget stops short of its planned steps: the eval table's
+    env steps are what its summary.json says it trained, the plan only before it has one."""
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks" / "paper"))
+    report = importlib.import_module("report")
+
+    class R:
+        def __init__(self, path):
+            self.path, self.config = path, {"steps": 50_000_000}
+
+    done, planned = R(tmp_path / "done"), R(tmp_path / "planned")
+    done.path.mkdir()
+    (done.path / "summary.json").write_text(json.dumps({"env_steps": 522_526}))
+    assert report.trained_env_steps(done) == 522_526
+    assert report.trained_env_steps(planned) == 50_000_000

@@ -17,7 +17,7 @@ from learner.serve.remote import PolicyClient, RemoteActor
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 TOKEN = "t0ken"
-EPISODES = 40
+EPISODES = 12  # per side: each step of a remote episode is one Act call through Ray Serve
 
 
 @pytest.fixture(scope="module")

@@ -105,6 +105,33 @@ def test_a_league_that_waits_trains_as_no_league_until_its_start(tmp_path):
     assert ids & {f"attacker@v{version}", f"defender@v{version}"}
 
 
+def test_without_the_league_the_selector_borrows_nothing_and_trains_as_no_selector(tmp_path):
+    """With one policy per kind and no league, no policy has a donor of its kind: the
+    selector (``mode: borrow``) picks every own trajectory and borrows none, so the run
+    trains update for update as with ``selector.enabled: false``. The default job is such
+    a run until its league starts (``league.start_env_steps``)."""
+    torch.set_num_threads(1)
+    on = SerialTrainer(_cfg(league={"enabled": False}), tmp_path / "a", progress=False)
+    off = SerialTrainer(
+        _cfg(league={"enabled": False}, selector={"enabled": False}), tmp_path / "b", progress=False
+    )
+    for _ in range(3):
+        row_on, row_off = on.train_round(), off.train_round()
+        assert row_on["attacker/selector/own_trajs"] > 0
+        for pid in ("attacker", "defender"):
+            assert row_on[f"{pid}/selector/borrowed_trajs"] == 0.0
+            assert row_on[f"{pid}/selector/capped_trajs"] == 0.0
+        for key, value in row_off.items():
+            if "seconds" in key or "SPS" in key or key == "time":
+                continue
+            assert row_on[key] == pytest.approx(value, rel=1e-6, abs=1e-8, nan_ok=True), key
+    for nets in ("actors", "critics"):
+        for pid, net in getattr(on.algo, nets).items():
+            theirs = getattr(off.algo, nets)[pid].state_dict()
+            for name, weight in net.state_dict().items():
+                assert torch.equal(weight, theirs[name]), (nets, pid, name)
+
+
 def test_resume_with_the_league_gives_the_same_next_update(tmp_path):
     torch.set_num_threads(1)
     straight = SerialTrainer(_cfg(), tmp_path / "a", progress=False)
