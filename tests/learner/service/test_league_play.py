@@ -35,6 +35,14 @@ def _cfg(**over):
     return TrainConfig.from_dict(base).with_algo_defaults()
 
 
+def _same_rows(row, expected, rel=1e-6, abs=1e-8, nan_ok=True):
+    """``row`` has ``expected``'s values, timings aside."""
+    for key, value in expected.items():
+        if "seconds" in key or "SPS" in key or key == "time":
+            continue
+        assert row[key] == pytest.approx(value, rel=rel, abs=abs, nan_ok=nan_ok), key
+
+
 def test_sides_come_from_teams_or_agents_and_a_shared_policy_turns_the_league_off():
     import envs
     from tests.support.toy_env import WalkEnv
@@ -91,10 +99,7 @@ def test_a_league_that_waits_trains_as_no_league_until_its_start(tmp_path):
         assert waits.league is None
         row_w, row_off = waits.train_round(), off.train_round()
         rounds += 1
-        for key, value in row_off.items():
-            if "seconds" in key or "SPS" in key or key == "time":
-                continue
-            assert row_w[key] == pytest.approx(value, rel=1e-6, abs=1e-8, nan_ok=True), key
+        _same_rows(row_w, row_off)
         assert not any(key.startswith("league/") for key in row_w)
     assert rounds >= 2
     assert waits.league is not None  # started after the round that crossed 3,000
@@ -121,10 +126,7 @@ def test_without_the_league_the_selector_borrows_nothing_and_trains_as_no_select
         for pid in ("attacker", "defender"):
             assert row_on[f"{pid}/selector/borrowed_trajs"] == 0.0
             assert row_on[f"{pid}/selector/capped_trajs"] == 0.0
-        for key, value in row_off.items():
-            if "seconds" in key or "SPS" in key or key == "time":
-                continue
-            assert row_on[key] == pytest.approx(value, rel=1e-6, abs=1e-8, nan_ok=True), key
+        _same_rows(row_on, row_off)
     for nets in ("actors", "critics"):
         for pid, net in getattr(on.algo, nets).items():
             theirs = getattr(off.algo, nets)[pid].state_dict()
@@ -148,10 +150,7 @@ def test_resume_with_the_league_gives_the_same_next_update(tmp_path):
         "defender": ["defender@v1", "defender@v2"],
     }
     row_b = resumed.train_round()
-    for key, value in row_a.items():
-        if "seconds" in key or "SPS" in key or key == "time":
-            continue
-        assert row_b[key] == pytest.approx(value, rel=1e-5, abs=1e-7), key
+    _same_rows(row_b, row_a, rel=1e-5, abs=1e-7, nan_ok=False)
     assert straight.league.leagues[0].ratings() == pytest.approx(
         resumed.league.leagues[0].ratings()
     )
