@@ -54,6 +54,11 @@ and critics of the ``PPOConfig`` defaults, 3 x 128; each result file under
     python benchmarks/throughput.py --only update --device cuda --update-repeats 3
     python benchmarks/throughput.py --only ingest --ingest-procs 1 --streams 2 --ingest-batch 32
     python benchmarks/throughput.py --env soccer --only tight,train,update --out soccer.json
+    python benchmarks/throughput.py --env soccer --only train --set ppo.epochs=3 --out e3.json
+
+``--set KEY=VALUE`` (repeatable) puts a ``TrainConfig`` setting under every measurement, over
+the defaults (the env's tuned settings of ``learner/contract/tuned.py`` are not applied: they
+are the warm start, the league's mix and the evaluation's cadence); the JSON records them.
 
 Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
 workers of one CPU each (``runtime.scene_cpus``) can be scheduled on a smaller machine; the
@@ -83,6 +88,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import yaml
 
 import envs
 from learner.algo.factory import make_algorithm
@@ -110,10 +116,28 @@ LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 # -- helpers ------------------------------------------------------------------
+SETTINGS: dict[str, Any] = {}  # --set's settings, over TrainConfig's defaults
+
+
 def usv_cfg(**over: Any) -> TrainConfig:
-    """The run of ``ENV`` (``--env``, USV by default) with the defaults, no evaluation, and
-    ``over`` merged in."""
-    return TrainConfig.from_dict(merge({"env": ENV, "eval_episodes": 0}, over))
+    """The run of ``ENV`` (``--env``, USV by default) with the defaults, ``--set``'s
+    settings, no evaluation, and ``over`` merged in."""
+    return TrainConfig.from_dict(merge(merge({"env": ENV, "eval_episodes": 0}, SETTINGS), over))
+
+
+def parse_setting(text: str) -> dict[str, Any]:
+    """``--set`` ``KEY=VALUE``: a nested settings dict (``ppo.epochs=3`` -> {"ppo": {"epochs":
+    3}}), the value read as YAML (numbers, booleans, strings)."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (ppo.epochs=3), got {text!r}")
+    out: dict[str, Any] = {}
+    node = out
+    *parents, leaf = key.strip().split(".")
+    for part in parents:
+        node = node.setdefault(part, {})
+    node[leaf] = yaml.safe_load(value)
+    return out
 
 
 def record_episodes(problem: Problem, weights, steps: int, scenes: int, seed: int):
@@ -1038,11 +1062,28 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--ray-cpus", type=int, default=None, help="default max(4, M)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--set",
+        dest="settings",
+        type=parse_setting,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a TrainConfig setting for every measurement (repeatable): ppo.epochs=3, "
+        "policy_mapping=kind",
+    )
+    parser.add_argument(
         "--out", type=Path, default=None, help="JSON (results/throughput[_soccer].json)"
     )
     args = parser.parse_args(argv)
-    global ENV
+    global ENV, SETTINGS
     ENV = args.env
+    SETTINGS = {}
+    for setting in args.settings:
+        SETTINGS = merge(SETTINGS, setting)
+    try:
+        usv_cfg()
+    except ValueError as err:  # ConfigError: an unknown key or a bad value, named
+        parser.error(f"--set: {err}")
     if args.out is None:
         suffix = "" if ENV == "usv" else f"_{ENV}"
         args.out = DEFAULT_OUT.with_name(f"throughput{suffix}.json")
@@ -1163,8 +1204,10 @@ def main(argv: list[str] | None = None) -> int:
             "seed": args.seed,
             "ray_num_cpus": ray_cpus,
             "ray_dashboard": False,
-            "ppo": dataclasses.asdict(PPOConfig()),
-            "steps_per_round": TrainConfig().steps_per_round,
+            "settings": SETTINGS,
+            "ppo": dataclasses.asdict(usv_cfg().ppo),
+            "steps_per_round": usv_cfg().steps_per_round,
+            "policy_mapping": usv_cfg().policy_mapping,
             "system_overrides": {
                 "runtime.ingest_only": True,
                 "eval_episodes": 0,

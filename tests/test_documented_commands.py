@@ -4,12 +4,13 @@ Each page is one scenario in a fresh working directory (two pages run at once): 
 its code blocks name (```` ```python title="chase.py" ````) are written first, then every
 line of its ```` ```bash ```` blocks runs in order, in ``bash``, with the project's
 ``.venv/bin`` first on the ``PATH``. What changes from the page is only the budget: ``mpo
-train`` gets ``--steps 3000`` (in the background: a time limit) and a few evaluation
-episodes, ``mpo eval`` and ``mpo crossplay`` a few episodes, the paper's experiments three
-thousandths of their budget (``BUDGET`` below) on their first seed. A line ending in ``&``
-runs in the background, as in a shell, and the lines after it are retried until they succeed
-(a user waits for the learner to come up). A server (``mpo serve``, ``tensorboard``) is
-started, must answer its health check, and is stopped again.
+train`` gets ``--steps 3000`` (in the background: a time limit of at most 40 s) and a few
+evaluation episodes (the periodic ones too), soccer's warm start 4 demonstration episodes
+instead of 100 (``BUDGET_FILES``), ``mpo eval`` and ``mpo crossplay`` a few episodes, the
+paper's experiments three thousandths of their budget (``BUDGET`` below) on their first
+seed. A line ending in ``&`` runs in the background, as in a shell, and the lines after it
+are retried until they succeed (a user waits for the learner to come up). A server (``mpo
+serve``, ``tensorboard``) is started, must answer its health check, and is stopped again.
 
 A command that needs what a test machine does not have (a Kubernetes cluster, a cloud
 account, a Docker daemon, a GPU, a Ray cluster of its own) is not run; ``NOT_RUN`` names
@@ -73,6 +74,16 @@ CI_COMMANDS = {
 RUN_CONTROL = r"^(mpo (status|scale|checkpoint)|curl)\b"
 
 TRAIN_STEPS, EVAL_EPISODES, BUDGET = 3000, 8, 0.003
+# the budgets a flag does not set, in a config file written to each page's working
+# directory and passed with --config to an `mpo train` that has none: the periodic
+# evaluation against the scripted players plays 4 episodes a side (eval_every_episodes, 50
+# by default: a background run's training paused 80 s for it), and soccer's tuned warm
+# start clones the scripted players from 4 demonstration episodes (100 of 1000 steps by
+# default, learner/contract/tuned.py)
+BUDGET_FILES = {
+    "ci-budget.yaml": "eval_every_episodes: 4\n",
+    "ci-budget-soccer.yaml": "eval_every_episodes: 4\nimitation: {episodes: 4}\n",
+}
 BACKGROUND_TRAIN_LIMIT = 40  # seconds: a run in the background lives this long at most
 COMMAND_TIMEOUT, RETRY_FOR, SERVER_READY = 300, 120, 120
 PAGE_JOBS = 2  # pages run at once
@@ -170,9 +181,13 @@ def with_budget(cmd: str, background: bool) -> str:
     """The command with a test's budget; the page's other flags stay as written."""
     cmd = re.sub(r"(^|\s)\.venv/bin/", r"\1", cmd)
     if re.match(r"^mpo train\b", cmd):
+        if not re.search(r"--(config|resume)\b", cmd):
+            tuned_soccer = re.search(r"--env\s+soccer\b", cmd) and "--no-tuned" not in cmd
+            cmd += f" --config ci-budget{'-soccer' if tuned_soccer else ''}.yaml"
         if background:
-            limit = f" --time-limit {BACKGROUND_TRAIN_LIMIT}"
-            return cmd + ("" if "--time-limit" in cmd else limit) + " --eval-episodes 4"
+            limit = f"--time-limit {BACKGROUND_TRAIN_LIMIT}"
+            cmd = re.sub(r"--time-limit\s+\S+", lambda m: _shorter(m.group(0), limit), cmd)
+            return cmd + ("" if "--time-limit" in cmd else f" {limit}") + " --eval-episodes 4"
         steps = 2 * TRAIN_STEPS if "--resume" in cmd else TRAIN_STEPS
         return cmd + f" --steps {steps} --eval-episodes 4 --no-progress"
     if re.match(r"^mpo (eval|crossplay)\b", cmd):
@@ -184,6 +199,12 @@ def with_budget(cmd: str, background: bool) -> str:
             f" --runs-dir runs/paper --out paper-results/{m.group(1)}"
         )
     return cmd
+
+
+def _shorter(written: str, limit: str) -> str:
+    """The shorter of two ``--time-limit S`` flags."""
+    seconds = [float(flag.split()[-1]) for flag in (written, limit)]
+    return written if seconds[0] <= seconds[1] else limit
 
 
 def free_port() -> int:
@@ -248,6 +269,8 @@ class Scenario:
         self.background: list[tuple[str, subprocess.Popen]] = []
         for name in ("benchmarks", "deploy", "tests", "docs"):
             (cwd / name).symlink_to(ROOT / name)
+        for name, text in BUDGET_FILES.items():
+            (cwd / name).write_text(text)
 
     def _popen(self, cmd: str) -> subprocess.Popen:
         return subprocess.Popen(
@@ -417,7 +440,13 @@ def test_the_classifier_runs_what_a_user_types_and_names_why_not():
     assert with_budget("mpo train --seed 3 --steps 1000000", False).endswith(
         f"--steps {TRAIN_STEPS} --eval-episodes 4 --no-progress"
     )
-    assert "--time-limit 60" in with_budget("mpo train --time-limit 60", True)
+    limited = with_budget("mpo train --steps 10000000 --time-limit 60", True)
+    assert f"--time-limit {BACKGROUND_TRAIN_LIMIT}" in limited and "60" not in limited
+    assert "--time-limit 20" in with_budget("mpo train --time-limit 20", True)
+    assert "--config ci-budget-soccer.yaml" in with_budget("mpo train --env soccer", False)
+    assert "--config ci-budget.yaml" in with_budget("mpo train --env soccer --no-tuned", False)
+    assert "ci-budget" not in with_budget("mpo train --config my.yaml", False)
+    assert set(BUDGET_FILES) == {"ci-budget.yaml", "ci-budget-soccer.yaml"}
     assert strip_comment('curl -H "a # b" x   # c') == 'curl -H "a # b" x'
     assert strip_comment("echo $(cat x) # y") == "echo $(cat x)"
 

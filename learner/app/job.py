@@ -133,7 +133,8 @@ class Job:
         checkpoint (from the start when none was written yet), move every scene worker to
         it, and record what was lost: the env steps trained since that checkpoint, and the
         episodes received since (both from the driver's last poll of the dead learner,
-        so at least these)."""
+        so at least these). ``version_before`` is the version at that poll: the learner may
+        have updated and checkpointed after it, and then ``version_after`` is the larger."""
         started = time.monotonic()
         before = self._last_status or {}
         resume = RunDir(self.out, tensorboard=False).latest_checkpoint() is not None

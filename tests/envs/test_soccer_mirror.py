@@ -102,6 +102,18 @@ def mirror_error(a: SoccerEnv, b: SoccerEnv) -> float:
     return max(err, abs(xa + xb), abs(ya + yb))
 
 
+def step_mirrored(env: SoccerEnv, turned: SoccerEnv, actions: dict, tactions: dict, where: str):
+    """Step a game and its mirror image with counterparts' actions, and check that they stay
+    mirrored: the same actions, rewards, ends and (to 1e-8) states. The new observations."""
+    assert {a: tactions[COUNTERPART[a]] for a in AGENTS} == actions, where
+    obs, rewards, terms, truncs, _ = env.step(actions)
+    tobs, trewards, tterms, ttruncs, _ = turned.step(tactions)
+    assert {a: trewards[COUNTERPART[a]] for a in AGENTS} == rewards, where
+    assert terms == tterms and truncs == ttruncs, where
+    assert mirror_error(env, turned) < 1e-8, where
+    return obs, tobs
+
+
 def test_counterparts_pair_the_agents_across_teams():
     assert COUNTERPART == {
         "blue_goalie": "red_goalie",
@@ -175,12 +187,7 @@ def test_mirrored_start_plays_the_mirrored_game_step_for_step():
             assert np.abs(seen - tseen).max() <= 1e-6, where
             actions = {a: players[a](obs[a]) for a in AGENTS}
             tactions = {a: tplayers[a](tobs[a]) for a in AGENTS}
-            assert {a: tactions[COUNTERPART[a]] for a in AGENTS} == actions, where
-            obs, rewards, terms, truncs, _ = env.step(actions)
-            tobs, trewards, tterms, ttruncs, _ = turned.step(tactions)
-            assert {a: trewards[COUNTERPART[a]] for a in AGENTS} == rewards, where
-            assert terms == tterms and truncs == ttruncs, where
-            assert mirror_error(env, turned) < 1e-8, where
+            obs, tobs = step_mirrored(env, turned, actions, tactions, where)
             if not env.agents:
                 break
         ball = pose(env, "ball")

@@ -243,7 +243,9 @@ def test_killed_learner_is_restarted_by_the_driver(ray_session, tmp_path):
     assert len(kills) == len(job.learner_restarts) == 2 and kills[0] != kills[1]
     for record in job.learner_restarts:
         assert record["from_checkpoint"] and record["seconds"] < 60, record
-        assert record["version_after"] <= record["version_before"], record
+        # version_before is the driver's last poll of the learner, which may precede the
+        # checkpoint written last: the restored version can be past it
+        assert record["version_after"] > 0, record
         # at most the updates of one checkpoint interval are lost (all of it when the kill
         # came between an update and its checkpoint), each of at most the buffer's room
         # (buffer_rounds x steps_per_round env steps, and one episode of 8 over a promise)

@@ -220,7 +220,11 @@ def test_the_learners_node_dies_and_the_run_goes_on(learner_nodes, tmp_path, cap
     print(f"learner restart: {restart}")
     assert restart["from_checkpoint"] and restart["seconds"] < 60, restart
     assert restart["error"].startswith("its node died"), restart
-    assert 0 < restart["version_before"] - restart["version_after"] + 1 <= every + 1, restart
+    # version_before is the driver's last poll of the dead learner, which may precede the
+    # checkpoint it wrote last (then the restored version is the later one): the restored
+    # version is past the start and at most ``every`` updates behind that poll
+    assert restart["version_after"] > 0, restart
+    assert restart["version_before"] - restart["version_after"] <= every, restart
     assert restart["env_steps_lost"] <= every * 2 * per_round + 2_000, restart  # + an episode
     assert moved is not None and moved < 90
     survivors = {n["node_id"] for n in nodes} - {learner_node}
