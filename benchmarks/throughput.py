@@ -127,7 +127,8 @@ def usv_cfg(**over: Any) -> TrainConfig:
 
 def parse_setting(text: str) -> dict[str, Any]:
     """``--set`` ``KEY=VALUE``: a nested settings dict (``ppo.epochs=3`` -> {"ppo": {"epochs":
-    3}}), the value read as YAML (numbers, booleans, strings)."""
+    3}}), the value read as YAML (numbers, booleans, strings; ``1e-4``, a string to YAML
+    1.1, is the number)."""
     key, sep, value = text.partition("=")
     if not sep or not key.strip() or any(not part for part in key.strip().split(".")):
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE (ppo.epochs=3), got {text!r}")
@@ -136,7 +137,11 @@ def parse_setting(text: str) -> dict[str, Any]:
     *parents, leaf = key.strip().split(".")
     for part in parents:
         node = node.setdefault(part, {})
-    node[leaf] = yaml.safe_load(value)
+    parsed = yaml.safe_load(value)
+    if isinstance(parsed, str):
+        with contextlib.suppress(ValueError):
+            parsed = float(parsed)
+    node[leaf] = parsed
     return out
 
 

@@ -1,0 +1,49 @@
+"""``benchmarks/throughput.py --set KEY=VALUE``: settings under every measurement, read as
+YAML into a nested dict, and a bad one refused at the door with the setting named."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "benchmarks" / "throughput.py"
+
+
+def _throughput():
+    spec = importlib.util.spec_from_file_location("throughput_under_test", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_a_setting_is_a_nested_dict_with_its_yaml_value():
+    parse = _throughput().parse_setting
+    assert parse("ppo.epochs=3") == {"ppo": {"epochs": 3}}
+    assert parse("policy_mapping=kind") == {"policy_mapping": "kind"}
+    assert parse("selector.enabled=false") == {"selector": {"enabled": False}}
+    assert parse("ppo.lr=1e-4") == {"ppo": {"lr": 1e-4}}
+
+
+def test_the_settings_reach_the_measured_config():
+    tp = _throughput()
+    tp.SETTINGS = tp.merge(tp.parse_setting("ppo.epochs=3"), tp.parse_setting("scenes=3"))
+    cfg = tp.usv_cfg(seed=5)
+    assert (cfg.ppo.epochs, cfg.scenes, cfg.seed, cfg.eval_episodes) == (3, 3, 5, 0)
+
+
+def test_a_bad_setting_is_refused_naming_it():
+    unknown = _run("--set", "ppo.epoch=3", "--only", "tight")
+    assert unknown.returncode == 2
+    assert "--set: ppo.epoch: unknown setting" in unknown.stderr
+    shapeless = _run("--set", "ppo", "--only", "tight")
+    assert shapeless.returncode == 2
+    assert "expected KEY=VALUE" in shapeless.stderr
