@@ -1086,7 +1086,7 @@ def main(argv: list[str] | None = None) -> int:
     for setting in args.settings:
         SETTINGS = merge(SETTINGS, setting)
     try:
-        usv_cfg()
+        measured = usv_cfg()  # the settings every measurement starts from
     except ValueError as err:  # ConfigError: an unknown key or a bad value, named
         parser.error(f"--set: {err}")
     if args.out is None:
@@ -1210,9 +1210,9 @@ def main(argv: list[str] | None = None) -> int:
             "ray_num_cpus": ray_cpus,
             "ray_dashboard": False,
             "settings": SETTINGS,
-            "ppo": dataclasses.asdict(usv_cfg().ppo),
-            "steps_per_round": usv_cfg().steps_per_round,
-            "policy_mapping": usv_cfg().policy_mapping,
+            "ppo": dataclasses.asdict(measured.ppo),
+            "steps_per_round": measured.steps_per_round,
+            "policy_mapping": measured.policy_mapping,
             "system_overrides": {
                 "runtime.ingest_only": True,
                 "eval_episodes": 0,

@@ -33,6 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+import yaml
+
+from learner.contract.config import TrainConfig
+from learner.contract.tuned import with_tuned
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
@@ -77,9 +81,8 @@ TRAIN_STEPS, EVAL_EPISODES, BUDGET = 3000, 8, 0.003
 # the budgets a flag does not set, in a config file written to each page's working
 # directory and passed with --config to an `mpo train` that has none: the periodic
 # evaluation against the scripted players plays 4 episodes a side (eval_every_episodes, 50
-# by default: a background run's training paused 80 s for it), and soccer's tuned warm
-# start clones the scripted players from 4 demonstration episodes (100 of 1000 steps by
-# default, learner/contract/tuned.py)
+# by default), and soccer's tuned warm start clones the scripted players from 4
+# demonstration episodes (100 of 1000 steps by default, learner/contract/tuned.py)
 BUDGET_FILES = {
     "ci-budget.yaml": "eval_every_episodes: 4\n",
     "ci-budget-soccer.yaml": "eval_every_episodes: 4\nimitation: {episodes: 4}\n",
@@ -185,9 +188,9 @@ def with_budget(cmd: str, background: bool) -> str:
             tuned_soccer = re.search(r"--env\s+soccer\b", cmd) and "--no-tuned" not in cmd
             cmd += f" --config ci-budget{'-soccer' if tuned_soccer else ''}.yaml"
         if background:
-            limit = f"--time-limit {BACKGROUND_TRAIN_LIMIT}"
-            cmd = re.sub(r"--time-limit\s+\S+", lambda m: _shorter(m.group(0), limit), cmd)
-            return cmd + ("" if "--time-limit" in cmd else f" {limit}") + " --eval-episodes 4"
+            if "--time-limit" not in cmd:
+                cmd += f" --time-limit {BACKGROUND_TRAIN_LIMIT}"
+            return re.sub(r"--time-limit\s+(\S+)", _capped, cmd) + " --eval-episodes 4"
         steps = 2 * TRAIN_STEPS if "--resume" in cmd else TRAIN_STEPS
         return cmd + f" --steps {steps} --eval-episodes 4 --no-progress"
     if re.match(r"^mpo (eval|crossplay)\b", cmd):
@@ -201,10 +204,9 @@ def with_budget(cmd: str, background: bool) -> str:
     return cmd
 
 
-def _shorter(written: str, limit: str) -> str:
-    """The shorter of two ``--time-limit S`` flags."""
-    seconds = [float(flag.split()[-1]) for flag in (written, limit)]
-    return written if seconds[0] <= seconds[1] else limit
+def _capped(flag: re.Match) -> str:
+    """A ``--time-limit S`` flag with S at most ``BACKGROUND_TRAIN_LIMIT``."""
+    return f"--time-limit {min(float(flag.group(1)), BACKGROUND_TRAIN_LIMIT):g}"
 
 
 def free_port() -> int:
@@ -446,7 +448,12 @@ def test_the_classifier_runs_what_a_user_types_and_names_why_not():
     assert "--config ci-budget-soccer.yaml" in with_budget("mpo train --env soccer", False)
     assert "--config ci-budget.yaml" in with_budget("mpo train --env soccer --no-tuned", False)
     assert "ci-budget" not in with_budget("mpo train --config my.yaml", False)
-    assert set(BUDGET_FILES) == {"ci-budget.yaml", "ci-budget-soccer.yaml"}
+    for name, text in BUDGET_FILES.items():  # each a config mpo train accepts, as meant
+        env = "soccer" if "soccer" in name else "usv"
+        settings, _ = with_tuned({"env": env, **yaml.safe_load(text)})
+        cfg = TrainConfig.from_dict(settings)
+        assert cfg.eval_every_episodes == 4
+        assert cfg.imitation.episodes == (4 if env == "soccer" else 0)
     assert strip_comment('curl -H "a # b" x   # c') == 'curl -H "a # b" x'
     assert strip_comment("echo $(cat x) # y") == "echo $(cat x)"
 
