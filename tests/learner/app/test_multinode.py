@@ -104,7 +104,10 @@ def test_learner_on_its_node_and_a_scene_nodes_death(scene_node, tmp_path, capsy
         if not n["is_head_node"] and "learner" not in n["resources_total"]
     )
     run = tmp_path / "run"
-    steps = 40_000
+    # the kill at a fifth of the steps leaves the new processes of the dead node's workers
+    # (placed 6-10 s after it) time to play: in CI a kill at a third of 40,000 steps ended
+    # the run before one of them had an episode of its own
+    steps = 60_000
     config = tmp_path / "config.yaml"
     config.write_text(json.dumps({"steps_per_round": 2_048, "eval_every": 0}))
     submit = scene_node.submit_train(
@@ -124,7 +127,7 @@ def test_learner_on_its_node_and_a_scene_nodes_death(scene_node, tmp_path, capsy
         on_doomed = sorted(k for k, p in placed.items() if p["node_id"] == doomed)
         assert on_doomed and "learner" not in on_doomed, placed
         learner_pid = live["placement"]["learner"]["pid"]
-        _wait_env_steps(run, capsys, steps // 3)
+        _wait_env_steps(run, capsys, steps // 5)
         killed = scene_node.kill_node(scene_node.third)
         t_kill = time.monotonic()
         while submit.poll() is None:
@@ -152,7 +155,8 @@ def test_learner_on_its_node_and_a_scene_nodes_death(scene_node, tmp_path, capsy
     assert placement["learner"]["node_id"] == learner_node
     assert all(placement[k]["node_id"] != doomed for k in scene_ids)
     assert sorted(summary["workers"]) == scene_ids
-    assert all(w["episodes"] > 0 for w in summary["workers"].values())
+    idle = {k: w["episodes"] for k, w in summary["workers"].items() if w["episodes"] <= 0}
+    assert not idle, f"workers with no episode of their own: {idle} (dead node's: {on_doomed})"
     learner_view = {w["worker_id"]: w for w in readings[-1]["workers"]}
     for worker in on_doomed:  # the learner saw a new process of each
         assert learner_view[worker]["restarts"] >= 1, learner_view[worker]
