@@ -23,6 +23,10 @@ methods:
   # without the league the selector has no donor (it trains as no-selector-no-league);
   # readings of it that act on a policy's own trajectories:
   sil-no-league: {algo: mpo, selector: {mode: sil}, league: {enabled: false}}  # self-imitation
+  # a population of two per kind, no league: the selector's donors are the other member of
+  # the same kind playing now (Sec. 4.3: "other policies at time t"), against its control
+  pop2-concurrent: {algo: mpo, population: 2, selector: {donors: concurrent}, league: {enabled: false}}
+  pop2-no-selector: {algo: mpo, population: 2, selector: {enabled: false}, league: {enabled: false}}
 scenes: [auto]
 seeds: [0, 1, 2, 3, 4]
 steps: 3000000
