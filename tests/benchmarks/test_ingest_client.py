@@ -3,8 +3,6 @@ a learner on 127.0.0.1 (the toy walk scene; one and several episodes per message
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,17 +11,14 @@ from learner.contract.blocks import encode_block
 from learner.contract.wire import encode_episode
 from learner.service.server import serve
 from tests.support.helpers import counts_add_up, toy_core, toy_episodes
+from tests.support.scripts import load_script
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "ingest_client.py"
 TOKEN = "bench-token"
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("ingest_client", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("ingest_client", mod)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(SCRIPT, "ingest_client")
 
 
 def test_templates_file_round_trip(tmp_path):

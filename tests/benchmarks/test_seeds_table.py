@@ -3,7 +3,6 @@ Wilson intervals and the pooled difference learned minus scripted."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -12,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from tests.support.scripts import load_script
+
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "seeds_table.py"
-spec = importlib.util.spec_from_file_location("seeds_table", SCRIPT)
-seeds_table = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(seeds_table)
+seeds_table = load_script(SCRIPT, "seeds_table")
 
 
 def _run(dirpath: Path, learned: int, scripted: int, n: int = 1000) -> Path:

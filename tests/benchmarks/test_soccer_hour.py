@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -10,15 +9,13 @@ import pytest
 
 from learner.app.serial import SerialTrainer
 from learner.contract.config import TrainConfig
+from tests.support.scripts import load_script
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "soccer_hour.py"
 
 
 def _module():
-    spec = importlib.util.spec_from_file_location("soccer_hour", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script(SCRIPT, "soccer_hour")
 
 
 @pytest.mark.slow

@@ -3,20 +3,18 @@ YAML into a nested dict, and a bad one refused at the door with the setting name
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
+
+from tests.support.scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "benchmarks" / "throughput.py"
 
 
 def _throughput():
-    spec = importlib.util.spec_from_file_location("throughput_under_test", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT, "throughput_under_test")
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:

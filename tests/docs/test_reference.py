@@ -6,10 +6,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.util
 import json
 import re
-import sys
 import textwrap
 import typing
 
@@ -18,14 +16,11 @@ import pytest
 from learner.app.cli.main import build_parser
 from learner.contract.config import PPOConfig, TrainConfig
 from tests.docs.site_build import ROOT
+from tests.support.scripts import load_script
 
 
 def _load_generator():
-    spec = importlib.util.spec_from_file_location("gen_reference", ROOT / "docs/gen_reference.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("gen_reference", module)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(ROOT / "docs/gen_reference.py", "gen_reference")
 
 
 gen = _load_generator()

@@ -18,7 +18,6 @@ exactly the processes of this cluster.
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import json
 import socket
 import subprocess
@@ -30,15 +29,14 @@ import ray  # noqa: F401  (puts Ray's bundled psutil on the path; no ray.init he
 
 from learner.app.cli.main import main
 from tests.support.helpers import counts_add_up
+from tests.support.scripts import load_script
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 # the cluster of ``benchmarks/local_cluster.py`` (the chaos benchmark's too)
-_SPEC = importlib.util.spec_from_file_location(
-    "local_cluster", Path(__file__).resolve().parents[3] / "benchmarks" / "local_cluster.py"
+local_cluster = load_script(
+    Path(__file__).resolve().parents[3] / "benchmarks" / "local_cluster.py", "local_cluster"
 )
-local_cluster = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(local_cluster)
 three_nodes = local_cluster.three_nodes
 
 SCENES = 4
