@@ -31,7 +31,7 @@ from learner.algo.ppo_loss import (
     surrogate_loss,
     value_loss,
 )
-from learner.algo.selector import PLAIN, Selected, select, snapshot_donors
+from learner.algo.selector import PLAIN, Selected, own_effective_weights, select, snapshot_donors
 from learner.algo.sil import SIL_KEYS, sil_loss
 from learner.algo.vtrace import vtrace
 from learner.contract import columns as C
@@ -147,7 +147,7 @@ class PPOAlgorithm:
             for pid, items in chosen.items():
                 effective = [s for s in items if s.label != PLAIN]
                 if effective:
-                    imitated[pid] = self.batch(pid, effective, lam=1.0)
+                    imitated[pid] = self.batch(pid, effective, lam=1.0, sil=True)
                 chosen[pid] = [s for s in items if not s.borrowed]
         batches = {}
         stats: dict[str, float] = {}
@@ -180,14 +180,18 @@ class PPOAlgorithm:
 
     @torch.no_grad()
     def batch(
-        self, pid: str, items: list[Selected], lam: float | None = None
+        self, pid: str, items: list[Selected], lam: float | None = None, sil: bool = False
     ) -> dict[str, torch.Tensor]:
         """Concatenate the chosen trajectories with their advantages and returns (GAE with
         ``lam``, default ``ppo.gae_lambda``; 1: the discounted returns), and the learner's
         log-probs of their actions at the update's start (``LEARNER_LOGP``, ``LOG_RHO``).
         With ``selector.borrowed_weight`` "vtrace", a borrowed trajectory's advantages and
         returns are V-trace's (``vtrace``), its surrogate's old log-probs the learner's own
-        and its weight (``WEIGHT``) V-trace's rho; own steps weigh 1."""
+        and its weight (``WEIGHT``) V-trace's rho (so are own steps', with
+        ``ppo.behaviour_correction`` "vtrace"); own steps weigh 1, or with
+        ``selector.own_weight`` their effective ones more (``own_effective_weights``; with
+        ``own_weight_on`` "advantage" their advantages instead of ``WEIGHT``).
+        ``sil``: the self-imitation batch, whose returns stay the discounted ones."""
         cfg, sel, critic, dev = self.cfg, self.selector_cfg, self.critics[pid], self.device
         lam = cfg.gae_lambda if lam is None else lam
         trajs = [item.trajectory for item in items]
@@ -198,13 +202,14 @@ class PPOAlgorithm:
         log_rho = learner_logp.sum(-1) - behaviour.sum(-1)
         # self-imitation's batch keeps its discounted returns (SIL's R), whatever the weight
         vtraced = sel.borrowed_weight == "vtrace" and sel.mode == "borrow"
+        own_vtraced = cfg.behaviour_correction == "vtrace" and not sil
         log_rhos = np.split(log_rho.cpu().numpy(), np.cumsum([len(t) for t in trajs])[:-1])
         cobs, adv, ret, val, weight = [], [], [], [], []
         for item, traj, lr in zip(items, trajs, log_rhos, strict=True):
             x = self.critic_input(item.episode, item.agent)
             v = critic(torch.as_tensor(x, device=dev)).cpu().numpy()
             terminated = not traj.bootstrap
-            if vtraced and item.borrowed:
+            if (vtraced and item.borrowed) or (own_vtraced and not item.borrowed):
                 a, r, w = vtrace(
                     traj.rewards,
                     v[:-1],
@@ -246,8 +251,18 @@ class PPOAlgorithm:
             LEARNER_LOGP: learner_logp,
             LOG_RHO: log_rho,
         }
-        if vtraced:  # the surrogate of a borrowed step: on-policy style, weighted by rho
-            batch[C.LOGP] = torch.where(borrowed.unsqueeze(-1), learner_logp, behaviour)
+        # the surrogate of a V-traced step: on-policy style (against the learner), times rho
+        corrected = (borrowed & vtraced) | (~borrowed & own_vtraced)
+        batch[C.LOGP] = torch.where(corrected.unsqueeze(-1), learner_logp, behaviour)
+        own_weighted = sel.enabled and sel.own_weight != 1.0
+        on_surrogate = own_weighted and sel.own_weight_on == "surrogate"
+        if on_surrogate:
+            weight = own_effective_weights(items, weight, sel.own_weight)
+        elif own_weighted:  # on the advantages, before the loss normalises them
+            ones = [np.ones(len(t), np.float32) for t in trajs]
+            factors = np.concatenate(own_effective_weights(items, ones, sel.own_weight))
+            batch[C.ADVANTAGES] = batch[C.ADVANTAGES] * torch.as_tensor(factors, device=dev)
+        if vtraced or own_vtraced or on_surrogate:
             batch[WEIGHT] = torch.as_tensor(np.concatenate(weight), device=dev)
         return batch
 

@@ -33,6 +33,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from learner.contract.config import SelectorConfig
 from learner.contract.episode import AgentTrajectory, Episode
 
@@ -218,3 +220,23 @@ def snapshot_donors(episodes: list[Episode], kinds: dict[str, str]) -> dict[str,
             if sep and pid in kinds:
                 donors[traj.policy_id] = kinds[pid]
     return donors
+
+
+def own_effective_weights(
+    items: list[Selected], weights: list[np.ndarray], own_weight: float
+) -> list[np.ndarray]:
+    """``weights`` (one array per item, its steps' surrogate weights) with the own
+    effective steps (complete or auxiliary) weighing ``own_weight`` times the own plain
+    ones, the own steps scaled to a mean weight of 1; borrowed items' weights unchanged
+    (``selector.own_weight``)."""
+    factors = {
+        i: 1.0 if item.label == PLAIN else own_weight
+        for i, item in enumerate(items)
+        if not item.borrowed
+    }
+    steps = sum(len(weights[i]) for i in factors)
+    mass = sum(f * len(weights[i]) for i, f in factors.items())
+    out = list(weights)
+    for i, f in factors.items():
+        out[i] = (weights[i] * (f * steps / mass)).astype(np.float32)
+    return out

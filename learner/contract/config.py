@@ -20,7 +20,9 @@ OWN_MODES = ("all", "effective")
 DONOR_MODES = ("all", "concurrent")
 BORROWED_WEIGHTS = ("ratio", "vtrace")
 SELECTOR_MODES = ("borrow", "sil")
+OWN_WEIGHT_ON = ("surrogate", "advantage")
 CRITICS = ("central", "local")
+BEHAVIOUR_CORRECTIONS = ("none", "vtrace")
 LR_SCHEDULES = ("constant", "linear")
 PFSP_MODES = ("hard", "variance", "uniform")
 
@@ -69,6 +71,16 @@ class PPOConfig:
     # of train_batch per policy (equal to float tolerance: tests/learner/algo/test_ppo_fast.py);
     # 1.2 x its samples/s by CPU time on the 2-core machine, one thread (see README)
     fast_update: bool = True
+    # how a policy's own steps enter the batch. "none": PPO's ratio against the weights that
+    # acted them (behaviour log-probs) and GAE. "vtrace": as borrowed steps with
+    # selector.borrowed_weight "vtrace" (its rho_bar, c_bar): V-trace's targets and advantages,
+    # the surrogate's ratio against the learner at the update's start, times the truncated
+    # importance weight (IMPALA; the proximal policy of decoupled PPO, Hilton et al. 2021).
+    # The distributed runtime trains episodes acted by weights up to max_policy_lag versions
+    # old: at the update's start 28-35 % of the default job's own steps lie outside the clip
+    # range (``<policy>/selector/own_start_clipfrac``). On-policy steps are GAE's either way.
+    # Measured at 3M env steps (docs/results.md): it halves the KL per update, and does not pay
+    behaviour_correction: str = "none"
 
     def eps(self) -> float:
         if self.clip_eps is not None:
@@ -80,6 +92,7 @@ class PPOConfig:
         _one_of("ppo.ent_schedule", self.ent_schedule, LR_SCHEDULES)
         _one_of("ppo.ratio_mode", self.ratio_mode, RATIO_MODES)
         _one_of("ppo.critic", self.critic, CRITICS)
+        _one_of("ppo.behaviour_correction", self.behaviour_correction, BEHAVIOUR_CORRECTIONS)
         _one_of("ppo.grad_clip", self.grad_clip, ("separate", "joint"))
         _positive("ppo.lr", self.lr)
         _in_unit("ppo.gamma", self.gamma)
@@ -132,6 +145,18 @@ class SelectorConfig:
     sil_coef: float = 1.0  # weight of the self-imitation loss
     sil_value_coef: float = 0.01  # its value term's weight (SIL's beta^sil, 0.01)
     sil_epochs: int = 1  # passes over the effective trajectories per update
+    # the paper's two criteria as weights on the policy's own trajectories (Sec. 4.3: "fed
+    # with effective trajectories from agents that it controls"): an own complete or
+    # auxiliary step's surrogate weighs own_weight times a plain one's, the own steps' weights
+    # scaled to a mean of 1 (the step size unchanged; borrowed steps keep theirs). Acts with
+    # one policy per kind, where nobody is borrowed from. 1: every own step alike
+    own_weight: float = 1.0
+    # where own_weight acts: "surrogate", as a fixed weight of the step's surrogate after the
+    # advantages are normalised (their weighted mean is then positive: measured at 3M env
+    # steps, the entropy collapsed and the attacker lost about 10 points); "advantage", on the
+    # advantage before the normalisation, which centres the weighted advantages again (level
+    # with own_weight 1 at 3M env steps; docs/results.md)
+    own_weight_on: str = "surrogate"
 
     def check(self) -> None:
         _one_of("selector.own", self.own, OWN_MODES)
@@ -147,6 +172,8 @@ class SelectorConfig:
         _non_negative("selector.sil_coef", self.sil_coef)
         _non_negative("selector.sil_value_coef", self.sil_value_coef)
         _positive("selector.sil_epochs", self.sil_epochs)
+        _positive("selector.own_weight", self.own_weight)
+        _one_of("selector.own_weight_on", self.own_weight_on, OWN_WEIGHT_ON)
 
 
 @dataclass

@@ -3,6 +3,8 @@ the same seed and batches give the same losses, gradients, parameters, Adam stat
 generator state, for both heads, both ratio modes and both gradient clips, with policies
 of different batch sizes (so different numbers of minibatches) and architectures."""
 
+from dataclasses import replace
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -19,6 +21,7 @@ from learner.contract.config import PPOConfig, SelectorConfig, TrainConfig
 from learner.contract.mapping import PolicySpec
 from learner.contract.problem import build_problem
 from learner.contract.runner import SceneRunner, collect
+from tests.support.walks import walk_algo, walk_round
 
 ATOL = 1e-5
 OBS, ACT = 5, 3
@@ -192,12 +195,18 @@ def test_policies_of_other_architectures_train_in_their_own_group():
         ("agent", {}),
         ("agent", {"borrowed_weight": "vtrace"}),
         ("agent", {"mode": "sil"}),
+        ("kind", {"own_weight": 3.0}),
+        ("kind", {"own_weight": 3.0, "own_weight_on": "advantage"}),
+        ("agent", {"mode": "sil", "behaviour_correction": "vtrace"}),
+        ("agent", {"behaviour_correction": "vtrace"}),
     ],
 )
 def test_update_with_the_fast_path_is_the_plain_update(mapping, selector):
     """``PPOAlgorithm.update`` on recorded episodes of a discrete toy scene, both ways: one
     policy for both walkers, or one each (they borrow each other's effective walks, as
     on-policy steps, V-trace's, or for self-imitation after the epochs)."""
+    selector = dict(selector)
+    ppo = {"behaviour_correction": selector.pop("behaviour_correction", "none")}
     algos = []
     for fast_update in (False, True):
         cfg = TrainConfig.from_dict(
@@ -211,6 +220,7 @@ def test_update_with_the_fast_path_is_the_plain_update(mapping, selector):
                     "minibatch_size": 32,
                     "epochs": 2,
                     "fast_update": fast_update,
+                    **ppo,
                 },
             }
         )
@@ -229,3 +239,38 @@ def test_update_with_the_fast_path_is_the_plain_update(mapping, selector):
         sil = selector.get("mode") == "sil"
         assert np.isfinite(plain[f"{pid}/selector/borrowed_ratio_q90"]) != sil
         assert (plain.get(f"{pid}/selector/sil_samples", 0) > 0) == sil
+
+
+def _half_plain(items):
+    """The toy's walks all end in success: call every other one plain."""
+    items = [replace(s, label="plain") if i % 2 else s for i, s in enumerate(items)]
+    effective = np.concatenate([np.full(len(s.trajectory), s.label != "plain") for s in items])
+    return items, effective
+
+
+def test_own_weight_weighs_the_batchs_effective_steps():
+    """With ``selector.own_weight`` 3 and one policy for both walkers (nobody to borrow
+    from), the policy's batch weighs an effective step's surrogate 3 times a plain one's,
+    at a mean weight of 1."""
+    algo = walk_algo(selector={"own_weight": 3.0})
+    _, pid, items = walk_round(algo)
+    items, effective = _half_plain(items)
+    assert 0 < effective.mean() < 1 and not any(s.borrowed for s in items)
+    weight = algo.batch(pid, items)[WEIGHT].numpy()
+    assert weight.mean() == pytest.approx(1.0, rel=1e-5)
+    assert weight[effective] == pytest.approx(3 * weight[~effective][0], rel=1e-5)
+    assert weight[~effective] == pytest.approx(weight[~effective][0], rel=1e-5)
+
+
+def test_own_weight_on_the_advantage_scales_them_before_the_normalisation():
+    """``selector.own_weight_on: advantage``: the batch's advantages, not a ``WEIGHT``, carry
+    the factors (an effective step's 3 times a plain one's, at a mean factor of 1)."""
+    algos = [walk_algo(), walk_algo(selector={"own_weight": 3.0, "own_weight_on": "advantage"})]
+    algos[1].load_state_dict(algos[0].state_dict())
+    _, pid, items = walk_round(algos[0])
+    items, effective = _half_plain(items)
+    plain, weighted = (algo.batch(pid, items) for algo in algos)
+    factor = (weighted[C.ADVANTAGES] / plain[C.ADVANTAGES]).numpy()
+    assert factor.mean() == pytest.approx(1.0, rel=1e-4)
+    assert factor[effective] == pytest.approx(3 * factor[~effective][0], rel=1e-4)
+    assert np.all(weighted[WEIGHT].numpy() == 1.0)  # own steps' surrogates unweighted

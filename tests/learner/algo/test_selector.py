@@ -8,9 +8,16 @@ Goalie returns 0, 1, 2: top ceil(1.2) = 2 -> threshold 1.
 
 import math
 
+import numpy as np
 import pytest
 
-from learner.algo.selector import aux_threshold, label_round, select, weights_version
+from learner.algo.selector import (
+    aux_threshold,
+    label_round,
+    own_effective_weights,
+    select,
+    weights_version,
+)
 from learner.contract.config import SelectorConfig
 from tests.support.fixtures import episode, spread, traj
 
@@ -186,3 +193,26 @@ def test_concurrent_donors_leave_the_league_snapshots_out():
     assert counts["blue_striker"].borrowed_trajs == 0
     _, counts = select(_aged_round(), alone, SelectorConfig(), {"red_striker@v1": "striker"}, 6)
     assert counts["blue_striker"].borrowed_trajs == 1
+
+
+def test_own_weight_weighs_own_effective_steps_up_and_keeps_the_mean():
+    chosen, _ = select(_round(), KINDS, SelectorConfig(own_weight=3.0))
+    items = chosen["blue_striker"]  # own: ep0 complete (4 steps), ep1 and ep2 plain (2, 3)
+    assert [(s.label, s.borrowed) for s in items] == [
+        ("complete", False),
+        ("plain", False),
+        ("plain", False),
+        ("complete", True),
+        ("auxiliary", True),
+    ]
+    ones = [np.ones(len(s.trajectory), np.float32) for s in items]
+    ones[3] = np.full(3, 0.5, np.float32)  # a borrowed step's own weight (V-trace's rho)
+    got = own_effective_weights(items, ones, 3.0)
+    # own mass 3 * 4 + 2 + 3 = 17 over 9 own steps: a plain step 9 / 17, a complete one 27 / 17
+    assert got[0] == pytest.approx(np.full(4, 27 / 17))
+    assert np.concatenate(got[1:3]) == pytest.approx(np.full(5, 9 / 17))
+    assert np.concatenate(got[:3]).mean() == pytest.approx(1.0)
+    assert got[3] == pytest.approx(np.full(3, 0.5))  # borrowed: unchanged
+    assert got[4] == pytest.approx(np.ones(6))
+    same = own_effective_weights(items, ones, 1.0)
+    assert all(np.array_equal(a, b) for a, b in zip(same, ones, strict=True))

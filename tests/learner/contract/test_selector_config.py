@@ -12,6 +12,7 @@ def test_the_defaults_are_the_documented_selector():
     # V-trace's truncated weights for borrowed steps, IMPALA's bars (docs/results.md: the
     # default-budget study that chose it over the plain ratio against the donor)
     assert (cfg.borrowed_weight, cfg.rho_bar, cfg.c_bar) == ("vtrace", 1.0, 1.0)
+    assert cfg.own_weight == 1.0  # every own step alike
 
 
 @pytest.mark.parametrize(
@@ -23,6 +24,9 @@ def test_the_defaults_are_the_documented_selector():
         ({"borrowed_weight": "retrace"}, "selector.borrowed_weight"),
         ({"rho_bar": 0}, "selector.rho_bar"),
         ({"c_bar": -1.0}, "selector.c_bar"),
+        ({"own_weight": 0}, "selector.own_weight"),
+        ({"own_weight": "twice"}, "selector.own_weight"),
+        ({"own_weight_on": "return"}, "selector.own_weight_on"),
     ],
 )
 def test_bad_values_are_refused(selector, field):
