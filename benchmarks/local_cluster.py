@@ -82,6 +82,9 @@ class TwoNodes:
     COMMON = ("--node-ip-address=127.0.0.1", "--object-store-memory=200000000")
 
     def start(self) -> None:
+        # `ray start` with token authentication refuses to run without a token; the first
+        # `ray.init()` would make one, a fresh machine has none yet. Made once, then kept.
+        self._ray("get-auth-token", "--generate")
         common = list(self.COMMON)
         self._ray(
             "start",

@@ -102,15 +102,15 @@ def test_learner_on_its_node_and_a_scene_nodes_death(scene_node, tmp_path, capsy
         if not n["is_head_node"] and "learner" not in n["resources_total"]
     )
     run = tmp_path / "run"
-    # the kill at a fifth of the steps leaves the new processes of the dead node's workers
-    # (placed 6-10 s after it) time to play: in CI a kill at a third of 40,000 steps ended
-    # the run before one of them had an episode of its own
-    steps = 60_000
+    # the run is bounded in time, not in env steps, so the new processes of the dead node's
+    # workers (placed 3-10 s after the kill) have time to play however fast the machine is:
+    # in CI budgets of 40,000 and 60,000 env steps ended before one of them had an episode
+    kill_at, seconds = 6_000, 45
     config = tmp_path / "config.yaml"
     config.write_text(json.dumps({"steps_per_round": 2_048, "eval_every": 0}))
     submit = scene_node.submit_train(
-        f"--steps={steps}", f"--scenes={SCENES}", "--eval-episodes=0", f"--config={config}",
-        f"--out={run}",
+        "--steps=100000000", f"--time-limit={seconds}", f"--scenes={SCENES}",
+        "--eval-episodes=0", f"--config={config}", f"--out={run}",
     )  # fmt: skip
     readings, back = [], None
     with _ended(submit):
@@ -125,7 +125,7 @@ def test_learner_on_its_node_and_a_scene_nodes_death(scene_node, tmp_path, capsy
         on_doomed = sorted(k for k, p in placed.items() if p["node_id"] == doomed)
         assert on_doomed and "learner" not in on_doomed, placed
         learner_pid = live["placement"]["learner"]["pid"]
-        _wait_env_steps(run, capsys, steps // 5)
+        _wait_env_steps(run, capsys, kill_at)
         killed = scene_node.kill_node(scene_node.third)
         t_kill = time.monotonic()
         while submit.poll() is None:
@@ -159,7 +159,7 @@ def test_learner_on_its_node_and_a_scene_nodes_death(scene_node, tmp_path, capsy
     for worker in on_doomed:  # the learner saw a new process of each
         assert learner_view[worker]["restarts"] >= 1, learner_view[worker]
         assert summary["workers"][worker]["node_id"] != doomed
-    assert summary["env_steps"] >= steps
+    assert summary["env_steps"] >= 2 * kill_at  # it trained on after the kill
     counts = {**summary["counts"]}
     assert counts_add_up(counts)
     print(f"episodes lost: {counts['episodes_lost']}")
