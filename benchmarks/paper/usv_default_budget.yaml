@@ -23,6 +23,12 @@ methods:
   # without the league the selector has no donor (it trains as no-selector-no-league);
   # readings of it that act on a policy's own trajectories:
   sil-no-league: {algo: mpo, selector: {mode: sil}, league: {enabled: false}}  # self-imitation
+  # the two criteria as weights on the own trajectories: an effective step weighs 3 plain ones
+  own-weight-3: {algo: mpo, selector: {own_weight: 3.0}, league: {enabled: false}}
+  # the same weights on the advantages before their normalisation (centred again)
+  own-weight-3-adv: {algo: mpo, selector: {own_weight: 3.0, own_weight_on: advantage}, league: {enabled: false}}
+  # the default job with its own stale steps (acted by the previous weights) V-traced
+  vtrace-own: {algo: mpo, ppo: {behaviour_correction: vtrace}, league: {enabled: false}}
   # a population of two per kind, no league: the selector's donors are the other member of
   # the same kind playing now (Sec. 4.3: "other policies at time t"), against its control
   pop2-concurrent: {algo: mpo, population: 2, selector: {donors: concurrent}, league: {enabled: false}}
