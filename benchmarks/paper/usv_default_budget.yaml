@@ -33,6 +33,11 @@ methods:
   # the same kind playing now (Sec. 4.3: "other policies at time t"), against its control
   pop2-concurrent: {algo: mpo, population: 2, selector: {donors: concurrent}, league: {enabled: false}}
   pop2-no-selector: {algo: mpo, population: 2, selector: {enabled: false}, league: {enabled: false}}
+  # the default job with a penalty on Gaussian means beyond the action bounds [-1, 1]
+  # (ppo.bound_coef; rl_games' bounds loss): the defender's rudder mean sits beyond them
+  # 78 % of the time in the default job (seed 0), where its noise teaches nothing
+  bound-0.1: {algo: mpo, ppo: {bound_coef: 0.1}, league: {enabled: false}}
+  bound-1: {algo: mpo, ppo: {bound_coef: 1.0}, league: {enabled: false}}
 scenes: [auto]
 seeds: [0, 1, 2, 3, 4]
 steps: 3000000

@@ -56,6 +56,11 @@ class Actor(nn.Module):
         self.net = mlp(spec.obs_dim, hidden, spec.act_dim, layers, out_gain=0.01)
         if not self.discrete:
             self.log_std = nn.Parameter(torch.full((spec.act_dim,), float(init_log_std)))
+            # the action bounds (``ppo.bound_coef``'s): buffers, not in the state dict
+            space = spec.action_space
+            for name, value in (("low", space.low), ("high", space.high)):
+                bound = torch.as_tensor(np.asarray(value, np.float32).reshape(-1))
+                self.register_buffer(name, bound, persistent=False)
 
     def distribution(self, obs: torch.Tensor):
         out = self.net(obs)
@@ -65,7 +70,10 @@ class Actor(nn.Module):
 
     def log_prob(self, obs: torch.Tensor, actions: torch.Tensor):
         """``(logp [B, K], entropy [B])``: per action dimension for Box, K = 1 for Discrete."""
-        dist = self.distribution(obs)
+        return self.log_prob_of(self.distribution(obs), actions)
+
+    def log_prob_of(self, dist, actions: torch.Tensor):
+        """``log_prob`` from the distribution ``distribution(obs)`` gave."""
         if self.discrete:
             return dist.log_prob(actions.long()).unsqueeze(-1), dist.entropy()
         return dist.log_prob(actions), dist.entropy().sum(-1)

@@ -27,6 +27,7 @@ from learner.algo.ppo_loss import (
     LEARNER_LOGP,
     LOG_RHO,
     WEIGHT,
+    bound_loss,
     explained_variance,
     surrogate_loss,
     value_loss,
@@ -377,13 +378,17 @@ class PPOAlgorithm:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         if WEIGHT in batch:  # a fixed weight of each step's surrogate (V-trace's rho)
             adv = adv * batch[WEIGHT][idx]
-        logp, entropy = self.actors[pid].log_prob(batch[C.OBS][idx], batch[C.ACTIONS][idx])
+        actor = self.actors[pid]
+        dist = actor.distribution(batch[C.OBS][idx])
+        logp, entropy = actor.log_prob_of(dist, batch[C.ACTIONS][idx])
         if kept is not None:
             kept.append(logp.detach())
         pg_loss, pg_stats = surrogate_loss(logp, batch[C.LOGP][idx], adv, cfg.eps(), cfg.ratio_mode)
         v_loss = value_loss(self.critics[pid](batch[C.CRITIC_OBS][idx]), batch[C.RETURNS][idx])
         ent = entropy.mean()
         loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
+        if cfg.bound_coef and not actor.discrete:  # not a statistic: policy_loss stays PPO's
+            loss = loss + cfg.bound_coef * bound_loss(dist.mean, actor.low, actor.high)
         return loss, {"policy_loss": pg_loss, "value_loss": v_loss, "entropy": ent, **pg_stats}
 
     # -- checkpoints ----------------------------------------------------------

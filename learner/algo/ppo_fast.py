@@ -36,6 +36,7 @@ from learner.algo import diagnostics
 from learner.algo.networks import Actor, Critic
 from learner.algo.ppo_loss import (
     WEIGHT,
+    bound_grad,
     explained_variance,
     surrogate_grad,
     surrogate_loss,
@@ -89,12 +90,14 @@ def train_stacked(
 
 
 def _signature(actor, critic, optim, batch, cfg: PPOConfig) -> tuple:
-    """Policies with equal signatures can be stacked: the same shapes, head, minibatch size
-    and Adam settings."""
+    """Policies with equal signatures can be stacked: the same shapes, head, action bounds,
+    minibatch size and Adam settings."""
     group = optim.param_groups[0]
     n = int(batch[C.OBS].shape[0])
+    bounds = () if actor.discrete else (tuple(actor.low.tolist()), tuple(actor.high.tolist()))
     return (
         actor.discrete,
+        bounds,
         tuple(tuple(p.shape) for p in (*actor.parameters(), *critic.parameters())),
         min(cfg.minibatch_size, n),
         group["lr"],
@@ -114,6 +117,8 @@ class StackedGroup:
         names = [name for name, _ in actors[0].named_parameters()]
         self.n_actor = len(names)
         self.log_std_at = None if self.discrete else names.index("log_std")
+        if not self.discrete:  # ppo.bound_coef's (the same in a group: _signature)
+            self.low, self.high = actors[0].low, actors[0].high
         self.shapes = [p.shape for p in _params(actors[0], critics[0])]
         self.sizes = [math.prod(s) for s in self.shapes]
         self.actor_size = sum(self.sizes[: self.n_actor])
@@ -216,6 +221,8 @@ class StackedGroup:
             logp, entropy, head_grad = _gaussian(out, nets["log_std"], data[C.ACTIONS])
         d_logp = surrogate_grad(logp, data[OLD], data[C.ADVANTAGES], cfg.eps(), cfg.ratio_mode)
         d_out, d_log_std = head_grad(d_logp, ent_coef)
+        if cfg.bound_coef and not self.discrete:
+            d_out += bound_grad(out, self.low, self.high, cfg.bound_coef)
         values = values.squeeze(-1)
         d_values = value_grad(values, data[C.RETURNS], cfg.vf_coef).unsqueeze(-1)
         _backward(d_out, nets["actor"], actor_inputs, nets["actor_grads"])

@@ -80,6 +80,20 @@ def _approx_kl(log_ratio: torch.Tensor) -> torch.Tensor:
     return ((log_ratio.exp() - 1.0) - log_ratio).mean(-1)
 
 
+def bound_loss(mean: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:
+    """How far a Gaussian's means [..., B, K] lie beyond the action bounds ``low``, ``high``
+    [K]: the mean over B of sum_k (relu(mean - high)^2 + relu(low - mean)^2) (rl_games'
+    ``bounds_loss``, at the bounds themselves). Zero inside the bounds. Its weight is
+    ``ppo.bound_coef``: a mean far outside steers as the bound does (the env clips the
+    action), so nothing is learnt from its noise, and the loss brings it back."""
+    return _excess(mean, low, high).pow(2).sum(-1).mean(-1)
+
+
+def _excess(mean, low, high) -> torch.Tensor:
+    """mean - high above the bound, mean - low below it, 0 between (signed)."""
+    return (mean - high).clamp(min=0.0) - (low - mean).clamp(min=0.0)
+
+
 def value_loss(values: torch.Tensor, returns: torch.Tensor) -> torch.Tensor:
     """0.5 * mean squared error of V against the GAE returns, over the last dimension."""
     return 0.5 * (values - returns).pow(2).mean(-1)
@@ -138,6 +152,11 @@ def surrogate_grad(
         # d(-mean(d A))/d logp_k = -p_k A / (B K)
         return torch.where(flows, p * a, 0.0).mul_(-1.0 / (diff.shape[-2] * diff.shape[-1]))
     raise ValueError(f"ratio_mode: unknown {mode!r}")
+
+
+def bound_grad(mean: torch.Tensor, low, high, coef: float) -> torch.Tensor:
+    """The gradient of ``coef`` x ``bound_loss`` with respect to ``mean`` [..., B, K]."""
+    return _excess(mean, low, high).mul_(2.0 * coef / mean.shape[-2])
 
 
 def value_grad(values: torch.Tensor, returns: torch.Tensor, coef: float) -> torch.Tensor:

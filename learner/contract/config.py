@@ -65,6 +65,11 @@ class PPOConfig:
     layers: int = 3  # hidden layers of actor and critic (Sec. 4.2)
     critic: str = "central"  # "central": own + all other obs of the scene (CTDE); "local"
     init_log_std: float = -0.5  # initial log std of Gaussian actors
+    # weight of a penalty on Gaussian means beyond the action bounds (ppo_loss.bound_loss:
+    # the mean over a minibatch of the squared excess, summed over action dimensions; rl_games'
+    # bounds_loss). The env clips the sampled action, so a mean far outside its bounds acts as
+    # the bound does and its noise teaches nothing; 0: off
+    bound_coef: float = 0.0
     # True: the policies of one architecture train together, their networks stacked (one
     # batched matmul per layer for all of them, one fused Adam step; learner/algo/ppo_fast.py):
     # the same minibatches, losses, clips and Adam steps per policy as False, the plain loop
@@ -101,7 +106,7 @@ class PPOConfig:
             _positive("ppo.clip_eps", self.clip_eps)
         for name in ("epochs", "minibatch_size", "hidden", "layers"):
             _positive(f"ppo.{name}", getattr(self, name))
-        for name in ("vf_coef", "ent_coef", "max_grad_norm"):
+        for name in ("vf_coef", "ent_coef", "max_grad_norm", "bound_coef"):
             _non_negative(f"ppo.{name}", getattr(self, name))
 
 

@@ -274,3 +274,64 @@ def test_own_weight_on_the_advantage_scales_them_before_the_normalisation():
     assert factor.mean() == pytest.approx(1.0, rel=1e-4)
     assert factor[effective] == pytest.approx(3 * factor[~effective][0], rel=1e-4)
     assert np.all(weighted[WEIGHT].numpy() == 1.0)  # own steps' surrogates unweighted
+
+
+def _out_of_bounds(algo: PPOAlgorithm, coef: float) -> PPOAlgorithm:
+    """``ppo.bound_coef`` on, and the Gaussian means pushed beyond [-1, 1] in two of the
+    three action dimensions (output biases of +-2)."""
+    algo.cfg = replace(algo.cfg, bound_coef=coef)
+    with torch.no_grad():
+        for actor in algo.actors.values():
+            actor.net[-1].bias.copy_(torch.tensor([2.0, -2.0, 0.0]))
+    return algo
+
+
+@pytest.mark.parametrize("mode", ["ratio", "difference"])
+def test_the_bound_loss_has_the_same_gradient_both_ways(mode):
+    algo = _out_of_bounds(_algo("gaussian", mode, "separate"), coef=0.5)
+    batches = _batches(algo)
+    pids = ["a", "b"]
+    group = StackedGroup(
+        [algo.actors[p] for p in pids],
+        [algo.critics[p] for p in pids],
+        [algo.optims[p] for p in pids],
+    )
+    idx = {p: torch.arange(64) for p in pids}
+    data = {col: torch.stack([batches[p][col][idx[p]] for p in pids]) for col in batches["a"]}
+    group.gradients(2, data, algo.cfg, ent_coef=0.05)
+    grads = group.split(group.grad)
+    bias_at = [name for name, _ in algo.actors["a"].named_parameters()].index("net.6.bias")
+    for p, pid in enumerate(pids):
+        params = [*algo.actors[pid].parameters(), *algo.critics[pid].parameters()]
+        loss, _ = algo.minibatch_loss(pid, batches[pid], idx[pid], 0.05)
+        want_grads = torch.autograd.grad(loss, params)
+        for g, want in zip(grads, want_grads, strict=True):
+            torch.testing.assert_close(g[p], want, atol=ATOL, rtol=0)
+        # the bound's part of the output bias's gradient: 2 coef (mean - bound) per sample,
+        # about 2 x 0.5 x (+1, -1, 0), beside a surrogate's of order 0.01 (out_gain 0.01)
+        algo.cfg = replace(algo.cfg, bound_coef=0.0)
+        plain, _ = algo.minibatch_loss(pid, batches[pid], idx[pid], 0.05)
+        algo.cfg = replace(algo.cfg, bound_coef=0.5)
+        without = torch.autograd.grad(plain, params)[bias_at]
+        bound_part = want_grads[bias_at] - without
+        torch.testing.assert_close(bound_part, torch.tensor([1.0, -1.0, 0.0]), atol=0.1, rtol=0)
+
+
+def test_the_bound_loss_brings_the_means_inside_the_bounds():
+    """Ten updates with bound_coef 1, both paths: the means that started at +-2 end within
+    0.25 of the bounds (1.14-1.15 measured); without the loss they stay beyond 1.8 (1.98)."""
+    ends = {}
+    for coef in (0.0, 1.0):
+        plain = _out_of_bounds(_algo("gaussian", "ratio", "separate"), coef)
+        fast = _out_of_bounds(_algo("gaussian", "ratio", "separate"), coef)
+        for seed in range(10):
+            batches = _batches(plain, seed)
+            for pid, b in batches.items():
+                plain.train_batch(pid, b, 0.0)
+            train_stacked(batches, fast.actors, fast.critics, fast.optims, fast.cfg, fast.rng, 0.0)
+        _assert_same_state(plain, fast)
+        obs = torch.randn(500, OBS, generator=torch.Generator().manual_seed(9))
+        with torch.no_grad():
+            ends[coef] = fast.actors["a"].distribution(obs).mean.abs().mean(0)
+    assert float(ends[0.0][:2].min()) > 1.8
+    assert float(ends[1.0][:2].max()) < 1.25
