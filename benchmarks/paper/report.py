@@ -57,7 +57,29 @@ def _call(argv: list[str]) -> None:
         raise SystemExit(f"mpo {argv[0]} failed (exit {rc})")
 
 
-def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mpo) -> None:
+def stored_keys(out: Path, run, seats, episodes: int) -> dict[str, str] | None:
+    """The cache keys of ``run``'s evaluation at ``episodes`` per seat in ``out``'s
+    ``eval_matches.json``, for a run whose folder is not on this machine (trained
+    elsewhere, or removed): one stored match per seat, else None (none stored, or several
+    from retrainings, which cannot be told apart without the folder)."""
+    cache_path = out / "eval_matches.json"
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    keys = {}
+    for seat in seats:
+        found = [k for k in cache if k.startswith(f"{run.label}|{seat}|{episodes}|")]
+        if len(found) != 1:
+            return None
+        keys[seat] = found[0]
+    return keys
+
+
+def evaluate_runs(
+    exp: dict[str, Any], runs: list, out: Path, episodes: int, _mpo, stored=()
+) -> None:
+    """Play each of ``runs`` against the scripted players, ``episodes`` per seat, unless
+    ``eval_matches.json`` has that match of the same checkpoint; those also in ``stored``
+    (their folders are not here) are taken from ``eval_matches.json`` as they were played
+    (``stored_keys``). Writes ``eval.json`` and ``eval.md`` over all of ``runs``."""
     row, col = DUELS[exp["env"]]
     agents = {
         "usv": ["attacker", "defender"],
@@ -67,6 +89,10 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     matches, keys, todo = [], [], []
     for run in runs:
+        if run in stored:
+            found = stored_keys(out, run, (row, col), episodes)
+            keys += [(run.label, seat, key) for seat, key in found.items()]
+            continue
         side = None
         for seat in (row, col):
             key = f"{run.label}|{seat}|{episodes}|{fingerprint(run.path)}"
@@ -89,6 +115,10 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
     for key, tallies in zip(todo, play_matches(matches) if matches else [], strict=True):
         cache[key] = {agent: tallies[agent].summary() for agent in (row, col)}
     cache_path.write_text(json.dumps(cache, indent=2))
+    # what the last eval.json said of each run: a stored run's trained env steps
+    before = (
+        json.loads((out / "eval.json").read_text())["runs"] if (out / "eval.json").exists() else {}
+    )
     table: dict[str, dict[str, Any]] = defaultdict(dict)
     for label, seat, key in keys:
         if seat is None:
@@ -103,7 +133,12 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
         "col_agent": col,
         "episodes": episodes,
         "runs": {
-            r.label: {"group": _label(exp, r), "steps": r.config["steps"], **table[r.label]}
+            r.label: {
+                "group": _label(exp, r),
+                "steps": r.config["steps"],
+                "env_steps": trained_env_steps(r, before.get(r.label)),
+                **table[r.label],
+            }
             for r in runs
         },
         "scripted": table["scripted"],
@@ -127,7 +162,8 @@ def evaluate_runs(exp: dict[str, Any], runs: list, out: Path, episodes: int, _mp
     if exp.get("crossplay"):
         first = {}
         for run in runs:
-            first.setdefault(run.method, run)
+            if run not in stored:  # cross-play loads the policies: the runs here only
+                first.setdefault(run.method, run)
         if crossplay_done(out / "crossplay.json", first, episodes):
             print("crossplay: played before (crossplay.json is newer than its runs)")
             return
@@ -204,12 +240,15 @@ def crossplay_done(path: Path, first: dict[str, Any], episodes: int) -> bool:
     return True
 
 
-def trained_env_steps(run) -> int:
-    """The env steps ``run`` trained (its ``summary.json``), or its planned budget before it
-    has one: a run with a wall-clock budget stops short of its plan."""
+def trained_env_steps(run, stored: dict[str, Any] | None = None) -> int:
+    """The env steps ``run`` trained (its ``summary.json``; else what ``stored``, the last
+    ``eval.json``'s entry of a run whose folder is not here, says), or its planned budget
+    before it has either: a run with a wall-clock budget stops short of its plan."""
     summary = Path(run.path) / "summary.json"
     if summary.exists():
         return int(json.loads(summary.read_text())["env_steps"])
+    if stored and "env_steps" in stored:
+        return int(stored["env_steps"])
     return int(run.config["steps"])
 
 
@@ -230,7 +269,7 @@ def eval_markdown(exp: dict[str, Any], summary: dict[str, Any], runs: list) -> s
     ]
     for r in runs:
         res = summary["runs"][r.label]
-        steps = f"{trained_env_steps(r):,}"
+        steps = f"{res['env_steps']:,}"
         lines.append(f"| {r.label} | {steps} | {_pct(res[row])} | {_pct(res[col])} |")
     s = summary["scripted"]
     lines.append(f"| scripted pair | - | {_pct(s[row])} | {_pct(s[col])} |")

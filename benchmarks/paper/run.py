@@ -214,15 +214,22 @@ def stage_train(runs: list[Run], jobs: int, everything: list[Run] | None = None)
 
 
 def stage_eval(exp: dict[str, Any], runs: list[Run], out: Path, episodes: int) -> None:
-    from report import evaluate_runs  # beside this script, on its path as Python runs it
+    from report import DUELS, evaluate_runs, stored_keys  # beside this script, on its path
 
-    untrained = [r.label for r in runs if not r.done]
+    trained = [r for r in runs if r.done]
+    absent = [r for r in runs if not r.done]
+    # a run trained elsewhere (another machine, a removed folder) keeps its stored evaluation
+    stored = [r for r in absent if stored_keys(out, r, DUELS[exp["env"]], episodes)]
+    untrained = [r.label for r in absent if r not in stored]
+    if stored:
+        labels = ", ".join(r.label for r in stored)
+        print(f"eval: as evaluated before (their folders are not here): {labels}", flush=True)
     if untrained:  # a method with fewer seeds so far: the table has the runs that exist
         print(f"eval: left out, not trained yet: {', '.join(untrained)}", flush=True)
-    trained = [r for r in runs if r.done]
-    if not trained:
+    if not trained and not stored:
         raise SystemExit("eval: no run is trained yet")
-    evaluate_runs(exp, trained, out, episodes, mpo)
+    shown = [r for r in runs if r.done or r in stored]  # in the experiment's order
+    evaluate_runs(exp, shown, out, episodes, mpo, stored)
 
 
 def stage_figures(exp: dict[str, Any], runs: list[Run], out: Path) -> None:

@@ -125,6 +125,64 @@ def test_the_eval_stage_leaves_out_the_runs_not_trained_yet(tmp_path, monkeypatc
         run.stage_eval(exp, runs, tmp_path, 10)
 
 
+def test_a_run_whose_folder_is_not_here_keeps_its_stored_evaluation(tmp_path, monkeypatch, capsys):
+    """An experiment extended on another machine: the runs trained there are in
+    eval_matches.json only. The eval stage plays the runs here, takes the others as they
+    were played, and leaves out a run with two stored matches (retrained: which is it?)."""
+    from learner.eval.matchup import Tally
+
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks" / "paper"))
+    report = importlib.import_module("report")
+    exp = {**run.load_experiment("usv_default_budget"), "crossplay": False}
+    runs = run.plan(exp, 1.0, tmp_path / "runs")[:4]
+    here, elsewhere, twice, never = runs
+    (here.path / "checkpoints").mkdir(parents=True)
+    (here.path / "checkpoints" / "latest.pt").write_bytes(b"weights")
+    (here.path / "summary.json").write_text(json.dumps({"env_steps": 3_000_123}))
+    out = tmp_path / "out"
+    out.mkdir()
+    # what the last eval.json said of the run trained elsewhere: the env steps it trained
+    (out / "eval.json").write_text(json.dumps({"runs": {elsewhere.label: {"env_steps": 540_141}}}))
+
+    def tally(k: int) -> dict:
+        t = Tally()
+        t.episodes, t.successes = 10, k
+        return t.summary()
+
+    cache = {
+        f"{elsewhere.label}|{s}|10|abc": {"attacker": tally(7), "defender": tally(3)}
+        for s in ("attacker", "defender")
+    }
+    for fp in ("old", "new"):
+        for s in ("attacker", "defender"):
+            cache[f"{twice.label}|{s}|10|{fp}"] = {"attacker": tally(1), "defender": tally(1)}
+    (out / "eval_matches.json").write_text(json.dumps(cache))
+    played = []
+
+    def fake_play(matches, workers=None):
+        played.append(len(matches))
+        out = []
+        for _ in matches:
+            t = Tally()
+            t.episodes, t.successes = 10, 5
+            out.append({a: t for a in ("attacker", "defender")})
+        return out
+
+    monkeypatch.setattr(report, "play_matches", fake_play)
+    monkeypatch.setattr(report, "load_side", lambda path: report.SCRIPTED)
+    run.stage_eval(exp, runs, out, 10)
+    printed = capsys.readouterr().out
+    assert played == [3]  # the run here (2 seats) and the scripted pair, nothing stored
+    assert f"as evaluated before (their folders are not here): {elsewhere.label}" in printed
+    assert f"left out, not trained yet: {twice.label}, {never.label}" in printed
+    table = json.loads((out / "eval.json").read_text())["runs"]
+    assert list(table) == [here.label, elsewhere.label]
+    assert table[elsewhere.label]["attacker"]["success_rate"] == 0.7
+    assert table[elsewhere.label]["defender"]["success_rate"] == 0.3
+    assert [table[r.label]["env_steps"] for r in (here, elsewhere)] == [3_000_123, 540_141]
+    assert f"| {elsewhere.label} | 540,141 | 70.0 %" in (out / "eval.md").read_text()
+
+
 def test_a_distributed_experiment_runs_mpo_train_without_serial_and_its_default_scenes(
     tmp_path, monkeypatch
 ):
@@ -229,3 +287,6 @@ def test_the_eval_table_gives_the_env_steps_a_run_trained(tmp_path, monkeypatch)
     (done.path / "summary.json").write_text(json.dumps({"env_steps": 522_526}))
     assert report.trained_env_steps(done) == 522_526
     assert report.trained_env_steps(planned) == 50_000_000
+    # a folder that is not here: what the last eval.json said, if it said it
+    assert report.trained_env_steps(planned, {"env_steps": 540_141}) == 540_141
+    assert report.trained_env_steps(planned, {}) == 50_000_000
