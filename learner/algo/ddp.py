@@ -43,7 +43,13 @@ import torch
 import torch.distributed as dist
 
 from learner.algo.networks import Actor, Critic
-from learner.algo.ppo_loss import WEIGHT, explained_variance, surrogate_loss, value_loss
+from learner.algo.ppo_loss import (
+    WEIGHT,
+    bound_loss,
+    explained_variance,
+    surrogate_loss,
+    value_loss,
+)
 from learner.contract import columns as C
 from learner.contract.config import PPOConfig
 
@@ -144,11 +150,14 @@ def share_loss(
         for p in [*actor.parameters(), *critic.parameters()]:
             p.grad = torch.zeros_like(p)
         return torch.zeros(len(TERMS), dtype=torch.float64, device=local.device)
-    logp, entropy = actor.log_prob(shard[C.OBS][local], shard[C.ACTIONS][local])
+    pi = actor.distribution(shard[C.OBS][local])
+    logp, entropy = actor.log_prob_of(pi, shard[C.ACTIONS][local])
     pg_loss, pg_stats = surrogate_loss(logp, shard[C.LOGP][local], adv, cfg.eps(), cfg.ratio_mode)
     v_loss = value_loss(critic(shard[C.CRITIC_OBS][local]), shard[C.RETURNS][local])
     ent = entropy.mean()
     loss = pg_loss + cfg.vf_coef * v_loss - ent_coef * ent
+    if cfg.bound_coef and not actor.discrete:  # a mean over the samples, as the others
+        loss = loss + cfg.bound_coef * bound_loss(pi.mean, actor.low, actor.high)
     share = k / mb
     (loss * share).backward()
     terms = torch.stack([pg_loss, v_loss, ent, pg_stats["approx_kl"], pg_stats["clipfrac"]])

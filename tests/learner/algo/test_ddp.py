@@ -39,18 +39,31 @@ CASES = {
     "gaussian-ratio-uneven": ("gaussian", "ratio", "joint", N - 3),
     # selector.borrowed_weight "vtrace": every other step's surrogate weighted by a rho in [0, 1]
     "gaussian-ratio-weighted": ("gaussian", "ratio", "separate", 160),
+    # ppo.bound_coef: the Gaussian means pushed beyond the bounds, the bound loss at work
+    "gaussian-ratio-bound": ("gaussian", "ratio", "separate", 160),
 }
 WEIGHTED = {"gaussian-ratio-weighted"}
+BOUNDED = {"gaussian-ratio-bound"}
 
 
-def _algo(head: str, mode: str, clip: str) -> PPOAlgorithm:
+def _algo(head: str, mode: str, clip: str, bound: bool = False) -> PPOAlgorithm:
     act_space = gym.spaces.Discrete(ACT) if head == "categorical" else gym.spaces.Box(-1, 1, (ACT,))
     obs_space = gym.spaces.Box(-1.0, 1.0, (OBS,), np.float32)
     specs = {"a": PolicySpec("a", "a", obs_space, act_space, critic_dim=2 * OBS)}
     cfg = PPOConfig(
-        hidden=32, minibatch_size=64, epochs=2, ratio_mode=mode, grad_clip=clip, lr=1e-3
+        hidden=32,
+        minibatch_size=64,
+        epochs=2,
+        ratio_mode=mode,
+        grad_clip=clip,
+        lr=1e-3,
+        bound_coef=0.5 if bound else 0.0,
     )
-    return PPOAlgorithm(specs, None, cfg, SelectorConfig(), seed=SEED)
+    algo = PPOAlgorithm(specs, None, cfg, SelectorConfig(), seed=SEED)
+    if bound:  # means near +2 and -2 in two of the three dimensions
+        with torch.no_grad():
+            algo.actors["a"].net[-1].bias.copy_(torch.tensor([2.0, -2.0, 0.0]))
+    return algo
 
 
 @torch.no_grad()
@@ -98,7 +111,7 @@ def _rank(rank: int, world: int, port: int, out: str) -> None:
     try:
         results = {}
         for name, (head, mode, clip, split) in CASES.items():
-            algo = _algo(head, mode, clip)
+            algo = _algo(head, mode, clip, name in BOUNDED)
             batch = _batch(algo, name in WEIGHTED)
             if rank == 1:  # rank 1 starts elsewhere: sync_parameters gives it rank 0's
                 with torch.no_grad():
@@ -140,7 +153,7 @@ def two_ranks(tmp_path_factory) -> list[dict]:
 
 def _plain(name: str) -> dict:
     head, mode, clip, _ = CASES[name]
-    algo = _algo(head, mode, clip)
+    algo = _algo(head, mode, clip, name in BOUNDED)
     stats = algo.train_batch("a", _batch(algo, name in WEIGHTED), ENT)
     return _state(algo, stats)
 
@@ -166,7 +179,7 @@ def test_two_ranks_end_where_one_process_on_the_whole_batch_ends(two_ranks, name
         for key, value in ranks[0][module].items():
             assert torch.equal(ranks[1][module][key], value), key
     # the update moved the parameters well beyond the tolerance: not a trivial comparison
-    start = _algo(*CASES[name][:3]).actors["a"].state_dict()
+    start = _algo(*CASES[name][:3], name in BOUNDED).actors["a"].state_dict()
     moved = max(float((want["actor"][k] - v).abs().max()) for k, v in start.items())
     assert moved > 100 * ATOL
     assert want["stats"]["clipfrac"] > 0  # the clip was at work
