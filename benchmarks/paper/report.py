@@ -57,13 +57,17 @@ def _call(argv: list[str]) -> None:
         raise SystemExit(f"mpo {argv[0]} failed (exit {rc})")
 
 
-def stored_keys(out: Path, run, seats, episodes: int) -> dict[str, str] | None:
-    """The cache keys of ``run``'s evaluation at ``episodes`` per seat in ``out``'s
-    ``eval_matches.json``, for a run whose folder is not on this machine (trained
-    elsewhere, or removed): one stored match per seat, else None (none stored, or several
-    from retrainings, which cannot be told apart without the folder)."""
-    cache_path = out / "eval_matches.json"
-    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+def load_cache(out: Path) -> dict[str, Any]:
+    """``out``'s ``eval_matches.json``: the matches played before ({} if none)."""
+    path = out / "eval_matches.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def stored_keys(cache: dict[str, Any], run, seats, episodes: int) -> dict[str, str] | None:
+    """The keys in ``cache`` (``load_cache``) of ``run``'s evaluation at ``episodes`` per
+    seat, for a run whose folder is not on this machine (trained elsewhere, or removed):
+    one stored match per seat, else None (none stored, or several from retrainings, which
+    cannot be told apart without the folder)."""
     keys = {}
     for seat in seats:
         found = [k for k in cache if k.startswith(f"{run.label}|{seat}|{episodes}|")]
@@ -86,11 +90,11 @@ def evaluate_runs(
         "soccer": ["blue_goalie", "blue_striker", "red_goalie", "red_striker"],
     }[exp["env"]]
     cache_path = out / "eval_matches.json"
-    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    cache = load_cache(out)
     matches, keys, todo = [], [], []
     for run in runs:
         if run in stored:
-            found = stored_keys(out, run, (row, col), episodes)
+            found = stored_keys(cache, run, (row, col), episodes)
             keys += [(run.label, seat, key) for seat, key in found.items()]
             continue
         side = None

@@ -214,12 +214,13 @@ def stage_train(runs: list[Run], jobs: int, everything: list[Run] | None = None)
 
 
 def stage_eval(exp: dict[str, Any], runs: list[Run], out: Path, episodes: int) -> None:
-    from report import DUELS, evaluate_runs, stored_keys  # beside this script, on its path
+    from report import DUELS, evaluate_runs, load_cache, stored_keys  # beside this script
 
     trained = [r for r in runs if r.done]
     absent = [r for r in runs if not r.done]
     # a run trained elsewhere (another machine, a removed folder) keeps its stored evaluation
-    stored = [r for r in absent if stored_keys(out, r, DUELS[exp["env"]], episodes)]
+    cache = load_cache(out)
+    stored = [r for r in absent if stored_keys(cache, r, DUELS[exp["env"]], episodes)]
     untrained = [r.label for r in absent if r not in stored]
     if stored:
         labels = ", ".join(r.label for r in stored)
