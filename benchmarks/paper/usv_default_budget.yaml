@@ -38,6 +38,11 @@ methods:
   # 78 % of the time in the default job (seed 0), where its noise teaches nothing
   bound-0.1: {algo: mpo, ppo: {bound_coef: 0.1}, league: {enabled: false}}
   bound-1: {algo: mpo, ppo: {bound_coef: 1.0}, league: {enabled: false}}
+  # the defender paid for keeping the attacker from the target (reward_scales.guard: the
+  # attacker's target_progress with the sign turned), beside or instead of `closing`, which
+  # pays it for nearing the attacker (pursuit); the timeout is the defender's win
+  guard: {algo: mpo, env_config: {reward_scales: {guard: 0.1}}, league: {enabled: false}}
+  guard-no-closing: {algo: mpo, env_config: {reward_scales: {guard: 0.1, closing: 0.0}}, league: {enabled: false}}
 scenes: [auto]
 seeds: [0, 1, 2, 3, 4]
 steps: 3000000

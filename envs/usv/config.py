@@ -26,6 +26,7 @@ ORIGINAL_REWARD_SCALES = {
     "collision": 1000.0,
     "target_progress": 0.0,
     "closing": 0.0,
+    "guard": 0.0,
 }
 
 
@@ -59,6 +60,12 @@ class RewardScales:
     closing: float = 0.1
     """Defender, per step: scale * (d_before - shaping_gamma * d_now), d = d(defender,
     attacker) (potential-based like ``target_progress``, not in the original)."""
+    guard: float = 0.0
+    """Defender, per step: scale * (shaping_gamma * d_now - d_before), d = d(attacker,
+    target): the attacker's ``target_progress`` with the sign turned, F = gamma Phi(s') -
+    Phi(s) with Phi = +scale * d. Not in the original; 0 by default (env v1's rewards).
+    Where ``closing`` pays the defender for nearing the attacker (pursuit), this pays it for
+    what it wins by: the attacker kept from the target, by capture or until the timeout."""
 
     @classmethod
     def original(cls) -> RewardScales:
@@ -104,9 +111,10 @@ class USVConfig:
     reward_scales: RewardScales = field(default_factory=RewardScales)
     """Reward weights; pass a ``RewardScales``, a mapping of overrides, or ``"original"``."""
     shaping_gamma: float = 0.99
-    """Discount of the potential-based progress terms (``target_progress``, ``closing``), in
-    (0, 1]: set it to the learner's discount (``ppo.gamma``; 0.99 is the default of both), so
-    the shaping adds no bias (Ng, Harada and Russell 1999). 1 gives v0's d_before - d_now."""
+    """Discount of the potential-based progress terms (``target_progress``, ``closing``,
+    ``guard``), in (0, 1]: set it to the learner's discount (``ppo.gamma``; 0.99 is the
+    default of both), so the shaping adds no bias (Ng, Harada and Russell 1999). 1 gives v0's
+    d_before - d_now."""
 
     @classmethod
     def from_kwargs(cls, **config: Any) -> USVConfig:

@@ -127,9 +127,10 @@ class USVDuelEnv(ParallelEnv):
     ``config.reward_scales``, each reported per step in ``infos[agent]["reward_terms"]``. At
     an agent's last step ``infos[agent]`` also holds ``success`` (it won) and ``outcome``.
 
-    The progress terms ``target_progress`` and ``closing`` are potential-based for the
-    learner's discount: F = gamma * Phi(s') - Phi(s), Phi = -scale * distance, gamma =
-    ``config.shaping_gamma`` (set it to the learner's gamma).
+    The progress terms ``target_progress``, ``closing`` and ``guard`` are potential-based for
+    the learner's discount: F = gamma * Phi(s') - Phi(s), Phi = -scale * distance (``guard``:
+    +scale * d(attacker, target)), gamma = ``config.shaping_gamma`` (set it to the learner's
+    gamma).
 
     Config: the keyword arguments are the fields of ``USVConfig``; ``render_mode`` may be
     ``None`` or ``"rgb_array"`` (frames from the top-down camera).
@@ -343,6 +344,7 @@ class USVDuelEnv(ParallelEnv):
         terms_d = {
             "attacker_distance": s.attacker_distance * rewards.attacker_distance(d_pair),
             "closing": s.closing * rewards.progress(before_pair, d_pair, gamma),
+            "guard": -s.guard * rewards.progress(before_target, d_target, gamma),
             "win": 0.0,
             "lose": 0.0,
             "out_of_bounds": 0.0,

@@ -23,7 +23,7 @@ LOSE = "lose"
 
 TERMINAL_TERMS = ("win", "lose", "out_of_bounds", "collision")
 ATTACKER_TERMS = ("target_distance", "defender_proximity", "target_progress", *TERMINAL_TERMS)
-DEFENDER_TERMS = ("attacker_distance", "closing", *TERMINAL_TERMS)
+DEFENDER_TERMS = ("attacker_distance", "closing", "guard", *TERMINAL_TERMS)
 
 
 def target_distance(d_target: float) -> float:

@@ -95,21 +95,23 @@ def distances(env: USVDuelEnv) -> tuple[float, float]:
     return math.hypot(ax - 50.0, ay - 50.0), math.hypot(dx - ax, dy - ay)
 
 
-def shaping_episode(seed: int, **config) -> tuple[np.ndarray, np.ndarray, list, str]:
-    """One episode of a seeded random attacker vs the scripted defender: the target_progress
-    and closing terms per step, the distances at every state s_0 .. s_T, and the outcome."""
-    env = USVDuelEnv(**config)
+def shaping_episode(seed: int, **config) -> tuple[np.ndarray, np.ndarray, np.ndarray, list, str]:
+    """One episode of a seeded random attacker vs the scripted defender, with ``guard`` at
+    0.1: the target_progress, closing and guard terms per step, the distances at every state
+    s_0 .. s_T, and the outcome."""
+    env = USVDuelEnv(reward_scales={"guard": 0.1}, **config)
     obs, _ = env.reset(seed=seed)
     defender = make_scripted(DEF)
     rng = np.random.default_rng(seed)
-    progress, closing, dist = [], [], [distances(env)]
+    progress, closing, guard, dist = [], [], [], [distances(env)]
     while env.agents:
         actions = {ATT: rng.uniform(-1, 1, 2).astype(np.float32), DEF: defender(obs[DEF])}
         obs, _, _, _, info = env.step(actions)
         progress.append(info[ATT]["reward_terms"]["target_progress"])
         closing.append(info[DEF]["reward_terms"]["closing"])
+        guard.append(info[DEF]["reward_terms"]["guard"])
         dist.append(distances(env))
-    return np.array(progress), np.array(closing), dist, info[ATT]["outcome"]
+    return np.array(progress), np.array(closing), np.array(guard), dist, info[ATT]["outcome"]
 
 
 # Seeded episodes that end in three ways: (seed, max_steps, outcome).
@@ -118,17 +120,24 @@ SHAPING_EPISODES = [(0, 1000, "out_of_bounds"), (2, 1000, "captured"), (2, 40, "
 
 @pytest.mark.parametrize(("seed", "max_steps", "outcome"), SHAPING_EPISODES)
 def test_progress_terms_telescope_with_shaping_gamma_one(seed, max_steps, outcome):
-    progress, closing, dist, ended = shaping_episode(seed, shaping_gamma=1.0, max_steps=max_steps)
+    progress, closing, guard, dist, ended = shaping_episode(
+        seed, shaping_gamma=1.0, max_steps=max_steps
+    )
     (d_target_0, d_pair_0), (d_target_T, d_pair_T) = dist[0], dist[-1]
     assert ended == outcome and len(progress) > 10
     assert progress.sum() == pytest.approx(0.1 * (d_target_0 - d_target_T), abs=1e-6)
     assert closing.sum() == pytest.approx(0.1 * (d_pair_0 - d_pair_T), abs=1e-6)
+    # guard: the attacker's progress turned, step for step (zero-sum shaping)
+    assert guard.sum() == pytest.approx(0.1 * (d_target_T - d_target_0), abs=1e-6)
+    np.testing.assert_allclose(guard, -progress, atol=1e-12)
 
 
 @pytest.mark.parametrize(("seed", "max_steps", "outcome"), SHAPING_EPISODES)
 def test_progress_terms_are_potential_based_for_the_shaping_gamma(seed, max_steps, outcome):
     gamma, scale = 0.9, 0.1
-    progress, closing, dist, ended = shaping_episode(seed, shaping_gamma=gamma, max_steps=max_steps)
+    progress, closing, guard, dist, ended = shaping_episode(
+        seed, shaping_gamma=gamma, max_steps=max_steps
+    )
     assert ended == outcome
     T = len(progress)
     discount = gamma ** np.arange(T)
@@ -139,6 +148,9 @@ def test_progress_terms_are_potential_based_for_the_shaping_gamma(seed, max_step
     assert discount @ closing == pytest.approx(gamma**T * phi_pair[-1] - phi_pair[0], abs=1e-6)
     np.testing.assert_allclose(progress, gamma * np.array(phi_target[1:]) - phi_target[:-1])
     np.testing.assert_allclose(closing, gamma * np.array(phi_pair[1:]) - phi_pair[:-1])
+    phi_guard = [scale * d for d, _ in dist]  # guard's potential: +scale * d(attacker, target)
+    assert discount @ guard == pytest.approx(gamma**T * phi_guard[-1] - phi_guard[0], abs=1e-6)
+    np.testing.assert_allclose(guard, gamma * np.array(phi_guard[1:]) - phi_guard[:-1])
 
 
 def test_reward_terms_are_reported_every_step_and_sum_to_the_reward():
@@ -163,6 +175,7 @@ def test_reward_terms_are_reported_every_step_and_sum_to_the_reward():
         # potential-based with the default shaping_gamma 0.99: 0.1 * (d_before - 0.99 d_now)
         assert terms_a["target_progress"] == pytest.approx(0.1 * (before[0] - 0.99 * d_target))
         assert terms_d["closing"] == pytest.approx(0.1 * (before[1] - 0.99 * d_pair))
+        assert terms_d["guard"] == 0.0  # off by default: env v1's rewards
         before = (d_target, d_pair)
         steps += 1
     assert steps > 1 and info[ATT]["outcome"] in OUTCOMES
