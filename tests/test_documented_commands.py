@@ -1,6 +1,6 @@
 """Every command of the README and the guides, run as a user would run it, with tiny budgets.
 
-Each page is one scenario in a fresh working directory (two pages run at once): the files
+Each page is one scenario in a fresh working directory (three pages run at once): the files
 its code blocks name (```` ```python title="chase.py" ````) are written first, then every
 line of its ```` ```bash ```` blocks runs in order, in ``bash``, with the project's
 ``.venv/bin`` first on the ``PATH``. What changes from the page is only the budget: ``mpo
@@ -89,7 +89,10 @@ BUDGET_FILES = {
 }
 BACKGROUND_TRAIN_LIMIT = 40  # seconds: a run in the background lives this long at most
 COMMAND_TIMEOUT, RETRY_FOR, SERVER_READY = 300, 120, 120
-PAGE_JOBS = 2  # pages run at once
+# pages run at once: an `mpo train` of the pages' budget uses about half the wall-clock it
+# takes in CPU (the rest is waiting for Ray and the workers to come up), so on 2 cores a
+# third page fills that wait (measured: 11 s of CPU in 27 s for the default job's 3,000 steps)
+PAGE_JOBS = 3
 PAGE_TIMEOUT = 1800  # seconds a page may take, waiting for the pages before it included
 # each page's seconds alone on a 2-core machine (pytest --durations, 2026-12-23): the pool
 # starts the longest first
@@ -410,7 +413,7 @@ def run_page(page: str, cwd: Path) -> int:
 def pages_running(request, tmp_path_factory):
     """The selected pages started at once, ``PAGE_JOBS`` at a time, longest first (each in
     a working directory of its own, so they share nothing but the machine): much of a
-    page's time is waiting for processes to come up, which two pages overlap."""
+    page's time is waiting for processes to come up, which the pages overlap."""
     selected = {
         item.callspec.params["page"]
         for item in request.session.items
