@@ -91,7 +91,8 @@ BACKGROUND_TRAIN_LIMIT = 40  # seconds: a run in the background lives this long 
 COMMAND_TIMEOUT, RETRY_FOR, SERVER_READY = 300, 120, 120
 # pages run at once: an `mpo train` of the pages' budget uses about half the wall-clock it
 # takes in CPU (the rest is waiting for Ray and the workers to come up), so on 2 cores a
-# third page fills that wait (measured: 11 s of CPU in 27 s for the default job's 3,000 steps)
+# third page fills that wait (measured: 14 s of CPU, 11.4 user and 2.3 system, in 27 s for
+# the default job's 3,000 steps)
 PAGE_JOBS = 3
 PAGE_TIMEOUT = 1800  # seconds a page may take, waiting for the pages before it included
 # each page's seconds alone on a 2-core machine (pytest --durations, 2026-12-23): the pool

@@ -332,10 +332,11 @@ class USVDuelEnv(ParallelEnv):
         s, gamma = self._scales, self._gamma
         before_target, before_pair = self._distances
         self._distances = (d_target, d_pair)
+        approach = rewards.progress(before_target, d_target, gamma)  # the attacker's, to target
         terms_a = {
             "target_distance": s.target_distance * rewards.target_distance(d_target),
             "defender_proximity": s.defender_proximity * rewards.defender_proximity(d_pair),
-            "target_progress": s.target_progress * rewards.progress(before_target, d_target, gamma),
+            "target_progress": s.target_progress * approach,
             "win": 0.0,
             "lose": 0.0,
             "out_of_bounds": 0.0,
@@ -344,7 +345,7 @@ class USVDuelEnv(ParallelEnv):
         terms_d = {
             "attacker_distance": s.attacker_distance * rewards.attacker_distance(d_pair),
             "closing": s.closing * rewards.progress(before_pair, d_pair, gamma),
-            "guard": -s.guard * rewards.progress(before_target, d_target, gamma),
+            "guard": -s.guard * approach,
             "win": 0.0,
             "lose": 0.0,
             "out_of_bounds": 0.0,
