@@ -130,7 +130,7 @@ class SceneHost:
         episodes: int | None = None,
         tls_ca: str = "",
         env_config: dict[str, Any] | None = None,
-        scripted_opponents: float = 0.0,
+        scripted_opponents: float | dict[str, float] = 0.0,
         worker_id: str | None = None,
         connect_timeout: float = 60.0,
         say: Callable[[str], None] = log.info,

@@ -43,6 +43,12 @@ methods:
   # pays it for nearing the attacker (pursuit); the timeout is the defender's win
   guard: {algo: mpo, env_config: {reward_scales: {guard: 0.1}}, league: {enabled: false}}
   guard-no-closing: {algo: mpo, env_config: {reward_scales: {guard: 0.1, closing: 0.0}}, league: {enabled: false}}
+  # the scripted players as a share of the opponents (scripted_opponents), no league: with
+  # a fraction, one agent (uniform) is scripted in that share of the episodes, so each side
+  # meets the scripted other side in half of it; per agent, only the attacker is scripted,
+  # so only the defender meets another attacker than its own
+  scripted-0.4: {algo: mpo, scripted_opponents: 0.4, league: {enabled: false}}
+  scripted-attacker-0.3: {algo: mpo, scripted_opponents: {attacker: 0.3}, league: {enabled: false}}
 scenes: [auto]
 seeds: [0, 1, 2, 3, 4]
 steps: 3000000

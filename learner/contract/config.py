@@ -363,9 +363,12 @@ class TrainConfig:
     )
     population: int = 1  # policies per kind (or kind and team), different initial weights
     max_policy_lag: int = 1  # episodes acted by older weights than this are not trained on
-    # fraction of training episodes in which one agent, drawn at random, is the env's scripted
-    # player (an opponent pool); 0 is pure self-play, as in the paper
-    scripted_opponents: float = 0.0
+    # the env's scripted players as an opponent pool (0: pure self-play, as in the paper):
+    # the fraction of training episodes in which one agent, drawn at random, is scripted;
+    # or per agent, {agent: fraction}, the fraction of episodes in which that agent is
+    # scripted (one agent at most an episode): {attacker: 0.2} has the defender play the
+    # scripted attacker in 20 % of its episodes, and the attacker only self-play
+    scripted_opponents: float | dict = 0.0
     eval_episodes: int = 200  # episodes per side against the scripted opponents at the end
     # during training, every eval_every rounds (0: never): eval_every_episodes episodes per
     # side against the scripted players, logged as eval/<agent>/success_rate (the curves
@@ -407,20 +410,20 @@ class TrainConfig:
             "video_every",
         ):
             _non_negative(name, getattr(self, name))
-        _in_unit("scripted_opponents", self.scripted_opponents)
+        self._check_scripted_opponents()
         _non_negative("time_limit", self.time_limit)
         _non_negative("checkpoint_seconds", self.checkpoint_seconds)
         _positive("eval_every_episodes", self.eval_every_episodes)
-        if self.scripted_opponents > 0 and self.algo == "maddpg":
+        if self.scripted_share() > 0 and self.algo == "maddpg":
             raise ConfigError(
                 "scripted_opponents: maddpg's critics need every agent's policy; use 0"
             )
-        if self.scripted_opponents > 0 and ":" in self.env:
+        if self.scripted_share() > 0 and ":" in self.env:
             raise ConfigError(f"scripted_opponents: env {self.env!r} has no scripted players")
         self.ppo.check()
         self.selector.check()
         self.league.check()
-        if self.league.enabled and self.scripted_opponents > 0:
+        if self.league.enabled and self.scripted_share() > 0:
             raise ConfigError(
                 "scripted_opponents: with the league on, say league.scripted_ratio instead "
                 "(or league.enabled: false)"
@@ -447,6 +450,30 @@ class TrainConfig:
                 "algorithm (mpo, ippo)"
             )
         self.runtime.check()
+
+    def scripted_share(self) -> float:
+        """The fraction of training episodes with a scripted agent (``scripted_opponents``)."""
+        share = self.scripted_opponents
+        return math.fsum(share.values()) if isinstance(share, dict) else share
+
+    def _check_scripted_opponents(self) -> None:
+        share = self.scripted_opponents
+        if not isinstance(share, dict):
+            _in_unit("scripted_opponents", share)
+            return
+        for agent, fraction in share.items():
+            if not isinstance(agent, str) or not agent:
+                raise ConfigError(f"scripted_opponents: an agent's name, got {agent!r}")
+            if isinstance(fraction, bool) or not isinstance(fraction, int | float):
+                raise ConfigError(
+                    f"scripted_opponents.{agent}: expected a fraction, got {fraction!r}"
+                )
+            _in_unit(f"scripted_opponents.{agent}", fraction)
+        if self.scripted_share() > 1.0 + 1e-12:
+            raise ConfigError(
+                "scripted_opponents: the fractions add up to more than 1 (one agent at most "
+                f"an episode), got {share!r}"
+            )
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> TrainConfig:

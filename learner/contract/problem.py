@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import envs
-from learner.contract.config import TrainConfig
+from learner.contract.config import ConfigError, TrainConfig
 from learner.contract.mapping import PolicyMapping, PolicySpec, agent_team
 
 
@@ -31,9 +31,23 @@ def build_problem(cfg: TrainConfig) -> Problem:
             has_team = any(agent_team(env, a) for a in env.possible_agents)
             mode = "team_kind" if has_team else "kind"
         mapping = PolicyMapping(env, mode, cfg.population)
-        return Problem(mapping, mapping.specs(env), list(env.possible_agents))
+        agents = list(env.possible_agents)
+        _check_scripted_agents(cfg, agents)
+        return Problem(mapping, mapping.specs(env), agents)
     finally:
         env.close()
+
+
+def _check_scripted_agents(cfg: TrainConfig, agents: list[str]) -> None:
+    """``scripted_opponents`` given per agent names agents of the env."""
+    if not isinstance(cfg.scripted_opponents, dict):
+        return
+    unknown = sorted(set(cfg.scripted_opponents) - set(agents))
+    if unknown:
+        raise ConfigError(
+            f"scripted_opponents: no agent {', '.join(map(repr, unknown))} in env "
+            f"{cfg.env!r}; its agents: {', '.join(agents)}"
+        )
 
 
 def has_scripted(env_name: str, agents: list[str]) -> bool:
@@ -60,7 +74,7 @@ def scripted_factory(cfg: TrainConfig) -> Callable[[str], Callable] | None:
 
 def opponent_pool(cfg: TrainConfig) -> dict[str, Any]:
     """SceneRunner's keyword arguments for the scripted-opponent pool of ``cfg``."""
-    if cfg.scripted_opponents <= 0:
+    if cfg.scripted_share() <= 0:
         return {}
     return {
         "scripted_opponents": cfg.scripted_opponents,

@@ -13,7 +13,8 @@ numbers, and a resumed run continues the same stream.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -47,7 +48,7 @@ class SceneRunner:
         seed: int,
         worker_id: str = "serial",
         deterministic: bool = False,
-        scripted_opponents: float = 0.0,
+        scripted_opponents: float | Mapping[str, float] = 0.0,
         scripted_factory: Callable[[str], Callable] | None = None,
     ):
         self.env = env
@@ -61,7 +62,15 @@ class SceneRunner:
         self.policy_of = {a: mapping.policy_for(a, scene_id) for a in self.agents}
         self.actors: dict[str, NumpyActor] = {}
         self.version = -1
-        if scripted_opponents > 0 and scripted_factory is None:
+        if isinstance(scripted_opponents, Mapping):
+            unknown = sorted(set(scripted_opponents) - set(self.agents))
+            if unknown:
+                raise ValueError(f"scripted_opponents: no agent {unknown} in {self.agents}")
+            scripted_opponents = dict(scripted_opponents)
+            share = math.fsum(scripted_opponents.values())
+        else:
+            share = scripted_opponents
+        if share > 0 and scripted_factory is None:
             raise ValueError("scripted_opponents needs a scripted_factory")
         self.scripted_opponents = scripted_opponents
         self._scripted_factory = scripted_factory
@@ -69,10 +78,25 @@ class SceneRunner:
         self._frozen_actors: dict[str, NumpyActor] = {}  # league snapshots in use
 
     def _draw_opponent(self, rng: np.random.Generator) -> dict[str, Callable]:
-        """With probability ``scripted_opponents``, one agent (uniform) is scripted."""
-        if self.scripted_opponents <= 0 or rng.random() >= self.scripted_opponents:
-            return {}
-        agent = self.agents[int(rng.integers(len(self.agents)))]
+        """With probability ``scripted_opponents``, one agent (uniform) is scripted; given
+        per agent, agent ``a`` with probability ``scripted_opponents[a]``."""
+        share = self.scripted_opponents
+        if isinstance(share, dict):
+            if not share:
+                return {}
+            u = rng.random()
+            agent = None
+            for candidate in self.agents:  # the env's order
+                u -= share.get(candidate, 0.0)
+                if u < 0:
+                    agent = candidate
+                    break
+            if agent is None:
+                return {}
+        else:
+            if share <= 0 or rng.random() >= share:
+                return {}
+            agent = self.agents[int(rng.integers(len(self.agents)))]
         if agent not in self._scripted_players:
             self._scripted_players[agent] = self._scripted_factory(agent)
         return {agent: self._scripted_players[agent]}

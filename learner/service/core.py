@@ -180,7 +180,7 @@ class LearnerCore:
 
     @property
     def _allow_scripted(self) -> bool:
-        return self.cfg.scripted_opponents > 0 or self.cfg.league.scripted_ratio > 0
+        return self.cfg.scripted_share() > 0 or self.cfg.league.scripted_ratio > 0
 
     def _take(self, ep: Episode, incarnation: str, episode_index: int) -> str:
         """Book one valid episode (under the lock)."""

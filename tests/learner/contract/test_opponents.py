@@ -86,3 +86,60 @@ def test_pool_config_errors(data, field):
     with pytest.raises(ConfigError) as err:
         TrainConfig.from_dict(data)
     assert str(err.value).startswith(field)
+
+
+def test_pool_per_agent_scripts_only_that_agent():
+    """{attacker: 0.5}: the attacker is scripted in about half of the episodes, the
+    defender never, and the same seeds draw the same seats."""
+    runner, _ = _runner({"attacker": 0.5})
+    scripted = [
+        [a for a, t in runner.run_episode().trajectories.items() if t.policy_id == SCRIPTED]
+        for _ in range(40)
+    ]
+    assert {tuple(s) for s in scripted} == {(), ("attacker",)}
+    assert 10 <= sum(map(len, scripted)) <= 30  # binomial(40, 0.5), p > 0.999
+    again, _ = _runner({"attacker": 0.5})
+    assert [
+        [a for a, t in again.run_episode().trajectories.items() if t.policy_id == SCRIPTED]
+        for _ in range(40)
+    ] == scripted
+
+
+def test_pool_per_agent_fractions_add_up():
+    """Two agents' fractions share one draw: 0.3 + 0.7 scripts exactly one agent an
+    episode, and each about as often as asked."""
+    runner, _ = _runner({"attacker": 0.3, "defender": 0.7})
+    scripted = [
+        [a for a, t in runner.run_episode().trajectories.items() if t.policy_id == SCRIPTED]
+        for _ in range(60)
+    ]
+    assert all(len(s) == 1 for s in scripted)
+    defender = sum(s == ["defender"] for s in scripted)
+    assert 30 <= defender <= 54  # binomial(60, 0.7): mean 42, sd 3.5
+
+
+@pytest.mark.parametrize(
+    "share, message",
+    [
+        ({"attacker": 1.5}, "scripted_opponents.attacker: must be within [0, 1]"),
+        ({"attacker": "a lot"}, "scripted_opponents.attacker: expected a fraction"),
+        ({"attacker": True}, "scripted_opponents.attacker: expected a fraction"),
+        ({"attacker": 0.6, "defender": 0.6}, "scripted_opponents: the fractions add up"),
+        ([0.5], "scripted_opponents: expected float or dict"),
+    ],
+)
+def test_pool_per_agent_config_errors(share, message):
+    with pytest.raises(ConfigError) as err:
+        TrainConfig.from_dict({"scripted_opponents": share, "league": {"enabled": False}})
+    assert str(err.value).startswith(message)
+
+
+def test_pool_per_agent_unknown_agent_is_named():
+    cfg = TrainConfig.from_dict(
+        {"scripted_opponents": {"atacker": 0.2}, "league": {"enabled": False}}
+    )
+    with pytest.raises(ConfigError) as err:
+        build_problem(cfg)
+    assert str(err.value) == (
+        "scripted_opponents: no agent 'atacker' in env 'usv'; its agents: attacker, defender"
+    )
