@@ -49,6 +49,10 @@ methods:
   # so only the defender meets another attacker than its own
   scripted-0.4: {algo: mpo, scripted_opponents: 0.4, league: {enabled: false}}
   scripted-attacker-0.3: {algo: mpo, scripted_opponents: {attacker: 0.3}, league: {enabled: false}}
+  # diagnostics of the defender: trained against the scripted attacker alone (a best
+  # response to it; the attacker does not train), and the default job with twice the budget
+  best-response-defender: {algo: mpo, scripted_opponents: {attacker: 1.0}, league: {enabled: false}}
+  no-league-6m: {algo: mpo, steps: 6000000, league: {enabled: false}}
 scenes: [auto]
 seeds: [0, 1, 2, 3, 4]
 steps: 3000000
