@@ -190,7 +190,9 @@ def test_a_distributed_experiment_runs_mpo_train_without_serial_and_its_default_
     runs = run.plan(exp, 1.0, tmp_path)
     assert len(runs) == len(exp["methods"]) * len(exp["seeds"])
     assert all(r.distributed and "scenes" not in r.config for r in runs)
-    assert {r.config["steps"] for r in runs} == {3_000_000}
+    # the experiment's budget, and a method's own where it names one
+    assert {r.config["steps"] for r in runs if r.method != "no-league-6m"} == {3_000_000}
+    assert {r.config["steps"] for r in runs if r.method == "no-league-6m"} == {6_000_000}
     calls = []
     monkeypatch.setattr(run.subprocess, "call", lambda cmd, **kw: calls.append(cmd) or 0)
     run.train_one(runs[0])
