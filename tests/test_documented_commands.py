@@ -5,12 +5,12 @@ its code blocks name (```` ```python title="chase.py" ````) are written first, t
 line of its ```` ```bash ```` blocks runs in order, in ``bash``, with the project's
 ``.venv/bin`` first on the ``PATH``. What changes from the page is only the budget: ``mpo
 train`` gets ``--steps 3000`` (in the background: a time limit of at most 40 s) and a few
-evaluation episodes (the periodic ones too), soccer's warm start 4 demonstration episodes
-instead of 100 (``BUDGET_FILES``), ``mpo eval`` and ``mpo crossplay`` a few episodes, the
-paper's experiments three thousandths of their budget (``BUDGET`` below) on their first
-seed. A line ending in ``&`` runs in the background, as in a shell, and the lines after it
-are retried until they succeed (a user waits for the learner to come up). A server (``mpo
-serve``, ``tensorboard``) is started, must answer its health check, and is stopped again.
+evaluation episodes (the periodic ones too, ``BUDGET_FILES``), ``mpo eval`` and ``mpo
+crossplay`` a few episodes, the paper's experiments three thousandths of their budget
+(``BUDGET`` below) on their first seed. A line ending in ``&`` runs in the background, as in
+a shell, and the lines after it are retried until they succeed (a user waits for the learner
+to come up). A server (``mpo serve``, ``tensorboard``) is started, must answer its health
+check, and is stopped again.
 
 A command that needs what a test machine does not have (a Kubernetes cluster, a cloud
 account, a Docker daemon, a GPU, a Ray cluster of its own) is not run; ``NOT_RUN`` names
@@ -81,12 +81,8 @@ TRAIN_STEPS, EVAL_EPISODES, BUDGET = 3000, 8, 0.003
 # the budgets a flag does not set, in a config file written to each page's working
 # directory and passed with --config to an `mpo train` that has none: the periodic
 # evaluation against the scripted players plays 4 episodes a side (eval_every_episodes, 50
-# by default), and soccer's tuned warm start clones the scripted players from 4
-# demonstration episodes (100 of 1000 steps by default, learner/contract/tuned.py)
-BUDGET_FILES = {
-    "ci-budget.yaml": "eval_every_episodes: 4\n",
-    "ci-budget-soccer.yaml": "eval_every_episodes: 4\nimitation: {episodes: 4}\n",
-}
+# by default)
+BUDGET_FILES = {"ci-budget.yaml": "eval_every_episodes: 4\n"}
 BACKGROUND_TRAIN_LIMIT = 40  # seconds: a run in the background lives this long at most
 COMMAND_TIMEOUT, RETRY_FOR, SERVER_READY = 300, 120, 120
 # pages run at once: an `mpo train` of the pages' budget uses about half the wall-clock it
@@ -189,8 +185,7 @@ def with_budget(cmd: str, background: bool) -> str:
     cmd = re.sub(r"(^|\s)\.venv/bin/", r"\1", cmd)
     if re.match(r"^mpo train\b", cmd):
         if not re.search(r"--(config|resume)\b", cmd):
-            tuned_soccer = re.search(r"--env\s+soccer\b", cmd) and "--no-tuned" not in cmd
-            cmd += f" --config ci-budget{'-soccer' if tuned_soccer else ''}.yaml"
+            cmd += " --config ci-budget.yaml"
         if background:
             if "--time-limit" not in cmd:
                 cmd += f" --time-limit {BACKGROUND_TRAIN_LIMIT}"
@@ -449,15 +444,13 @@ def test_the_classifier_runs_what_a_user_types_and_names_why_not():
     limited = with_budget("mpo train --steps 10000000 --time-limit 60", True)
     assert f"--time-limit {BACKGROUND_TRAIN_LIMIT}" in limited and "60" not in limited
     assert "--time-limit 20" in with_budget("mpo train --time-limit 20", True)
-    assert "--config ci-budget-soccer.yaml" in with_budget("mpo train --env soccer", False)
+    assert "--config ci-budget.yaml" in with_budget("mpo train --env soccer", False)
     assert "--config ci-budget.yaml" in with_budget("mpo train --env soccer --no-tuned", False)
     assert "ci-budget" not in with_budget("mpo train --config my.yaml", False)
-    for name, text in BUDGET_FILES.items():  # each a config mpo train accepts, as meant
-        env = "soccer" if "soccer" in name else "usv"
-        settings, _ = with_tuned({"env": env, **yaml.safe_load(text)})
+    for env in ("usv", "soccer"):  # a config mpo train accepts, as meant
+        settings, _ = with_tuned({"env": env, **yaml.safe_load(BUDGET_FILES["ci-budget.yaml"])})
         cfg = TrainConfig.from_dict(settings)
         assert cfg.eval_every_episodes == 4
-        assert cfg.imitation.episodes == (4 if env == "soccer" else 0)
     assert strip_comment('curl -H "a # b" x   # c') == 'curl -H "a # b" x'
     assert strip_comment("echo $(cat x) # y") == "echo $(cat x)"
 

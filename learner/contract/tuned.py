@@ -25,16 +25,28 @@ TUNED: dict[str, dict[str, Any]] = {
         "eval_every_episodes": 40,
     },
 }
-# only where the algorithm is on-policy (mpo, ippo): maddpg has neither
+# only where the algorithm is on-policy (mpo, ippo): maddpg has none of these
 TUNED_ON_POLICY: dict[str, dict[str, Any]] = {
-    # soccer, measured serially over 15 min (1.1M env steps; 200 episodes per match, the
-    # scripted players 15.5 % / 79.5 % / -0.05): from random weights no striker had scored
-    # against the scripted players in training; cloned from 100 scripted episodes and
-    # trained with a third of the games against them: striker 11.5 %, goalie clean sheets
-    # 84.5 %, team goal difference +0.04 per episode (the league from the first step)
+    # soccer from random weights (docs/results.md, "Soccer from random weights"): one network
+    # per kind shared by both teams (the observations are egocentric and name goals by team,
+    # tests/learner/contract/test_soccer_shared_policy.py), ML-Agents' SoccerTwos update
+    # (3 epochs of 2,048-step minibatches), and potential-based shaping of the ball's and
+    # the striker's distances with shaping_gamma 1 (the plain difference of distances: its
+    # sum over an episode is the ball's progress towards the goal, whatever the episode's
+    # length). Without the shaping not one goal was scored in the 2,103 training episodes
+    # of nine from-scratch runs; with it and shaping_gamma 0.99 the strikers' returns were
+    # the (1 - gamma) * distance term. The warm start of the one-hour run of 2026-12-18
+    # (imitation.episodes: 100, league.scripted_ratio: 0.3) stays an option.
     "soccer": {
-        "imitation": {"episodes": 100, "epochs": 5},
-        "league": {"scripted_ratio": 0.3, "start_env_steps": 0},
+        "policy_mapping": "kind",
+        "ppo": {"epochs": 3, "minibatch_size": 2048},
+        "env_config": {
+            "striker_ball_approach": 0.1,
+            "striker_ball_progress": 0.1,
+            "goalie_ball_progress": 0.05,
+            "shaping_gamma": 1.0,
+        },
+        "league": {"start_env_steps": 0},
     },
 }
 

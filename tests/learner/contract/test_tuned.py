@@ -19,22 +19,34 @@ def _load(*argv):
 def test_soccer_starts_from_its_tuned_settings():
     cfg, applied = _load("--env", "soccer")
     assert applied == tuned_defaults("soccer", "mpo")
-    assert cfg.env_config == {}
-    assert cfg.imitation.episodes == TUNED_ON_POLICY["soccer"]["imitation"]["episodes"] > 0
-    assert cfg.league.scripted_ratio == TUNED_ON_POLICY["soccer"]["league"]["scripted_ratio"]
+    tuned = TUNED_ON_POLICY["soccer"]
+    assert cfg.env_config == tuned["env_config"]
+    assert cfg.env_config["striker_ball_progress"] > 0 and cfg.env_config["shaping_gamma"] == 1
+    assert cfg.policy_mapping == "kind"
+    assert (cfg.ppo.epochs, cfg.ppo.minibatch_size) == (3, 2048)
+    # from random weights: no warm start, no scripted games
+    assert cfg.imitation.episodes == 0 and cfg.league.scripted_ratio == 0.0
+    assert cfg.scripted_opponents == 0.0
     assert cfg.eval_every == TUNED["soccer"]["eval_every"]
 
 
 def test_the_user_wins_key_by_key(tmp_path):
     path = tmp_path / "c.yaml"
-    path.write_text("imitation: {epochs: 2}\neval_every: 7\n")
+    path.write_text("ppo: {epochs: 2}\neval_every: 7\nenv_config: {striker_ball_approach: 0.3}\n")
     cfg, applied = _load("--env", "soccer", "--config", str(path))
-    assert cfg.imitation.epochs == 2 and cfg.eval_every == 7
+    assert cfg.ppo.epochs == 2 and cfg.eval_every == 7
     # the tuned keys beside them stay, and only those are reported as applied
-    assert cfg.imitation.episodes == TUNED_ON_POLICY["soccer"]["imitation"]["episodes"]
-    assert applied["imitation"] == {"episodes": cfg.imitation.episodes}
+    assert cfg.ppo.minibatch_size == TUNED_ON_POLICY["soccer"]["ppo"]["minibatch_size"]
+    assert applied["ppo"] == {"minibatch_size": cfg.ppo.minibatch_size}
+    assert cfg.env_config["striker_ball_approach"] == 0.3
+    assert cfg.env_config["striker_ball_progress"] == 0.1
+    assert "striker_ball_approach" not in applied["env_config"]
     assert "eval_every" not in applied
     assert applied["eval_every_episodes"] == TUNED["soccer"]["eval_every_episodes"]
+    # the warm start is the user's to ask for
+    path.write_text("imitation: {episodes: 100}\nleague: {scripted_ratio: 0.3}\n")
+    cfg, _ = _load("--env", "soccer", "--config", str(path))
+    assert cfg.imitation.episodes == 100 and cfg.league.scripted_ratio == 0.3
 
 
 def test_off_with_the_flag_or_the_key_and_for_other_envs(tmp_path):
@@ -44,15 +56,15 @@ def test_off_with_the_flag_or_the_key_and_for_other_envs(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("tuned: false\n")
     cfg, applied = _load("--env", "soccer", "--config", str(path))
-    assert applied == {} and cfg.imitation.episodes == 0
+    assert applied == {} and cfg.env_config == {} and cfg.policy_mapping == "auto"
     cfg, applied = _load()  # usv: none
     assert applied == {}
 
 
 def test_what_an_algorithm_cannot_use_is_left_out():
     cfg, applied = _load("--env", "soccer", "--algo", "maddpg")
-    assert "imitation" not in applied and "league" not in applied
-    assert cfg.imitation.episodes == 0
+    assert "league" not in applied and "ppo" not in applied
+    assert cfg.env_config == {} and cfg.policy_mapping == "auto"
     assert applied == TUNED["soccer"]  # the evaluation settings stay
     # the user's own opponent pool or a league turned off: no tuned scripted share
     data, applied = with_tuned({"env": "soccer", "scripted_opponents": 0.2,
@@ -69,7 +81,7 @@ def test_resume_takes_the_run_config_as_it_is(tmp_path):
     run.mkdir()
     (run / "config.yaml").write_text("env: soccer\n")
     cfg, applied = _load("--resume", str(run))
-    assert applied == {} and cfg.imitation.episodes == 0
+    assert applied == {} and cfg.env_config == {}
     # the paper experiments resume with their config file, which says tuned: false
     extra = tmp_path / "c.yaml"
     extra.write_text("tuned: false\n")
