@@ -57,8 +57,11 @@ and critics of the ``PPOConfig`` defaults, 3 x 128; each result file under
     python benchmarks/throughput.py --env soccer --only train --set ppo.epochs=3 --out e3.json
 
 ``--set KEY=VALUE`` (repeatable) puts a ``TrainConfig`` setting under every measurement, over
-the defaults (the env's tuned settings of ``learner/contract/tuned.py`` are not applied: they
-are the warm start, the league's mix and the evaluation's cadence); the JSON records them.
+the defaults; the env's tuned settings of ``learner/contract/tuned.py`` (what ``mpo train
+--env soccer`` starts from) are applied with ``--tuned``, without their evaluation cadence
+and warm start, and ``--set`` goes over them. The JSON records the settings.
+
+    python benchmarks/throughput.py --env soccer --only train --tuned   # mpo train --env soccer
 
 Ray is started here with ``num_cpus=max(4, M)`` logical CPUs (``--ray-cpus``) so that M scene
 workers of one CPU each (``runtime.scene_cpus``) can be scheduled on a smaller machine; the
@@ -97,6 +100,7 @@ from learner.contract.config import PPOConfig, TrainConfig, merge
 from learner.contract.inference import NumpyActor
 from learner.contract.problem import Problem, build_problem
 from learner.contract.runner import SceneRunner, collect
+from learner.contract.tuned import tuned_defaults
 from learner.contract.wire import decode_weights, encode_episode, encode_weights
 from learner.service.core import LearnerCore
 from learner.service.rundir import RunDir
@@ -123,6 +127,15 @@ def usv_cfg(**over: Any) -> TrainConfig:
     """The run of ``ENV`` (``--env``, USV by default) with the defaults, ``--set``'s
     settings, no evaluation, and ``over`` merged in."""
     return TrainConfig.from_dict(merge(merge({"env": ENV, "eval_episodes": 0}, SETTINGS), over))
+
+
+def training_settings(env: str) -> dict[str, Any]:
+    """The tuned settings of ``env`` for mpo (``learner/contract/tuned.py``) that shape the
+    training loop: without the periodic evaluation and the imitation warm start, which a
+    throughput window leaves out."""
+    tuned = tuned_defaults(env, "mpo")
+    return {k: v for k, v in tuned.items() if k not in ("eval_every", "eval_every_episodes",
+                                                          "imitation")}  # fmt: skip
 
 
 def parse_setting(text: str) -> dict[str, Any]:
@@ -1077,14 +1090,20 @@ def main(argv: list[str] | None = None) -> int:
         "policy_mapping=kind",
     )
     parser.add_argument(
+        "--tuned",
+        action="store_true",
+        help="start from the env's tuned settings, as mpo train --env ENV does (without "
+        "their evaluation cadence and warm start); --set goes over them",
+    )
+    parser.add_argument(
         "--out", type=Path, default=None, help="JSON (results/throughput[_soccer].json)"
     )
     args = parser.parse_args(argv)
     global ENV, SETTINGS
     ENV = args.env
-    SETTINGS = {}
+    SETTINGS = training_settings(ENV) if args.tuned else {}
     for setting in args.settings:
-        SETTINGS = merge(SETTINGS, setting)
+        SETTINGS = merge(SETTINGS, setting, env_config_by_key=True)
     try:
         measured = usv_cfg()  # the settings every measurement starts from
     except ValueError as err:  # ConfigError: an unknown key or a bad value, named

@@ -1,5 +1,6 @@
 """``benchmarks/throughput.py --set KEY=VALUE``: settings under every measurement, read as
-YAML into a nested dict, and a bad one refused at the door with the setting named."""
+YAML into a nested dict, and a bad one refused at the door with the setting named; ``--tuned``:
+the env's tuned training settings under them."""
 
 from __future__ import annotations
 
@@ -45,3 +46,16 @@ def test_a_bad_setting_is_refused_naming_it():
     shapeless = _run("--set", "ppo", "--only", "tight")
     assert shapeless.returncode == 2
     assert "expected KEY=VALUE" in shapeless.stderr
+
+
+def test_tuned_starts_from_what_mpo_train_env_soccer_trains_with():
+    tp = _throughput()
+    settings = tp.training_settings("soccer")
+    tp.SETTINGS = tp.merge(settings, tp.parse_setting("ppo.epochs=2"), env_config_by_key=True)
+    cfg = tp.usv_cfg()
+    assert cfg.policy_mapping == "kind" and cfg.ppo.minibatch_size == 2048
+    assert cfg.ppo.epochs == 2  # --set goes over the tuned value
+    assert cfg.env_config["striker_ball_progress"] > 0
+    # a throughput window trains only: no periodic evaluation, no warm start
+    assert "eval_every" not in settings and "imitation" not in settings
+    assert tp.training_settings("usv") == {}
