@@ -28,6 +28,9 @@ from scene_workers.actor import SceneWorkerActor
 
 PLACEMENT_KEYS = ("node_id", "hostname", "pid", "incarnation")  # a worker's placement record
 LEARNER_RESTART_TIMEOUT = 300.0  # seconds for a restarted learner to be placed and serve
+# seconds shutdown waits for a periodic evaluation still playing (soccer's six 40-episode
+# matches take about 1.5 min on 2 busy cores)
+EVALUATION_JOIN_SECONDS = 600.0
 
 
 def run_token(run_dir: Path, name: str = TOKEN_FILE) -> str:
@@ -77,6 +80,7 @@ class Job:
         self._placing: dict[str, Any] = {}  # worker id -> its where() reply, until it comes
         self._placed: dict[str, dict[str, Any]] = {}  # worker id -> what the learner was told
         self._evaluation: threading.Thread | None = None
+        self._closing = threading.Event()  # set at shutdown: the evaluation calls Ray no more
         self._next_eval = cfg.eval_every  # the weights version of the next evaluation
         self._video: threading.Thread | None = None
         self._video_run = RunDir(out, tensorboard=False)  # writes tb/videos
@@ -376,6 +380,8 @@ class Job:
         def run() -> None:
             row, results = periodic_eval(self.cfg, problem, weights)
             row["eval/weights_version"] = weights_version
+            if self._closing.is_set():
+                return  # the run is over: no update would log it, and Ray may be shut down
             try:
                 ray.get(self.learner.log_evaluation.remote(row, results))
             except ray.exceptions.RayError:
@@ -403,6 +409,21 @@ class Job:
         self._video = threading.Thread(target=run, daemon=True, name="video")
         self._video.start()
 
+    def finish_evaluation(self, timeout: float = EVALUATION_JOIN_SECONDS) -> bool:
+        """Wait for an evaluation still playing (its row would come after the last update,
+        so it is dropped), so that its thread does not outlive Ray: a thread calling into Ray
+        after ``ray.shutdown()``, or still running at the interpreter's exit, can crash the
+        driver (a SIGSEGV after the summary was written). Returns whether no evaluation is
+        left running."""
+        self._closing.set()
+        if self._evaluation is None:
+            return True
+        self._evaluation.join(timeout=timeout)
+        if self._evaluation.is_alive():
+            print(f"the evaluation still plays after {timeout:.0f} s; leaving it", flush=True)
+            return False
+        return True
+
     def shutdown(self) -> dict[str, Any]:
         """Let every worker push what it holds, then stop the learner."""
         if self._video is not None:
@@ -420,6 +441,7 @@ class Job:
                 worker_stats[f"scene-{scene_id}"] = ray.get(ref, timeout=60)
             except (ray.exceptions.RayError, TimeoutError) as err:
                 unanswered[f"scene-{scene_id}"] = str(err)
+        self.finish_evaluation()  # the workers are stopped: it has the CPUs
         status = ray.get(self.learner.shutdown.remote())
         for name, error in unanswered.items():  # what the learner knows of each
             worker_stats[name] = {"error": error}
