@@ -42,6 +42,7 @@ def launch(
         fresh = make_algorithm(cfg, problem.specs, problem.mapping)
         run.write_json(UNTRAINED, scripted_eval(cfg, problem, fresh.actor_weights()))
     started = init_ray(address)
+    job = None
     try:
         t0 = time.monotonic()
         job = Job(cfg, out, resume, device)
@@ -49,6 +50,8 @@ def launch(
         end = job.shutdown()
         wall = time.monotonic() - t0
     finally:
+        if job is not None:
+            job.finish_evaluation()  # its thread must not call Ray after the shutdown
         if started:
             ray.shutdown()
     s = end["status"]

@@ -410,9 +410,10 @@ class Job:
         self._video.start()
 
     def finish_evaluation(self, timeout: float = EVALUATION_JOIN_SECONDS) -> bool:
-        """Wait for an evaluation still playing (its row would come after the last update,
-        so it is dropped), so that its thread does not outlive Ray: a thread calling into Ray
-        after ``ray.shutdown()``, or still running at the interpreter's exit, can crash the
+        """Before Ray is shut down, at the end of a run or after it failed: wait for an
+        evaluation still playing (its row would come after the last update, so it is
+        dropped), so that its thread does not outlive Ray: a thread calling into Ray after
+        ``ray.shutdown()``, or still running at the interpreter's exit, can crash the
         driver (a SIGSEGV after the summary was written). Returns whether no evaluation is
         left running."""
         self._closing.set()
@@ -441,7 +442,6 @@ class Job:
                 worker_stats[f"scene-{scene_id}"] = ray.get(ref, timeout=60)
             except (ray.exceptions.RayError, TimeoutError) as err:
                 unanswered[f"scene-{scene_id}"] = str(err)
-        self.finish_evaluation()  # the workers are stopped: it has the CPUs
         status = ray.get(self.learner.shutdown.remote())
         for name, error in unanswered.items():  # what the learner knows of each
             worker_stats[name] = {"error": error}

@@ -76,3 +76,27 @@ def test_an_evaluation_that_outlasts_the_wait_is_reported(job, capsys):
 def test_with_no_evaluation_started_there_is_nothing_to_wait_for(job):
     assert job.finish_evaluation(timeout=0.1)
     assert job.calls == []
+
+
+def test_a_failed_run_waits_for_the_evaluation_before_ray_shuts_down(tmp_path, monkeypatch):
+    from learner.app import distributed
+
+    order = []
+
+    class FailingJob:
+        def __init__(self, *args):
+            pass
+
+        def wait(self, progress):
+            raise RuntimeError("the learner died")
+
+        def finish_evaluation(self):
+            order.append("finish_evaluation")
+
+    monkeypatch.setattr(distributed, "Job", FailingJob)
+    monkeypatch.setattr(distributed, "init_ray", lambda address: True)
+    monkeypatch.setattr(distributed.ray, "shutdown", lambda: order.append("ray.shutdown"))
+    monkeypatch.setattr(distributed, "scripted_eval", lambda *args: {})
+    with pytest.raises(RuntimeError, match="the learner died"):
+        distributed.launch(TrainConfig.from_dict({"eval_every": 1}), tmp_path / "run")
+    assert order == ["finish_evaluation", "ray.shutdown"]
