@@ -59,6 +59,10 @@ class SoccerConfig:
     striker_ball_approach: float = 0.0
     """Striker, per step: scale * (d_before - shaping_gamma * d_now), d = distance (m) of the
     striker from the ball (Phi = -scale * d): rewards going to the ball."""
+    goalie_ball_guard: float = 0.0
+    """Goalie, per step: scale * (d_before - shaping_gamma * d_now), d = distance (m) of the
+    goalie from the segment between the centre of the goal its team defends and the ball
+    (Phi = -scale * d): rewards standing between the ball and its own goal."""
     shaping_gamma: float = 0.99
     """Discount of the shaping terms, in (0, 1]: the learner's ``ppo.gamma`` (0.99 is the
     default of both), so the shaping adds no bias. 1: d_before - d_now."""
@@ -86,7 +90,9 @@ class SoccerConfig:
         for name in ("spawn_jitter", "ball_jitter"):
             if getattr(self, name) < 0:
                 raise ValueError(f"soccer config: {name} must be >= 0, got {getattr(self, name)}")
-        for name in ("striker_ball_progress", "goalie_ball_progress", "striker_ball_approach"):
+        shaping = ("striker_ball_progress", "goalie_ball_progress", "striker_ball_approach",
+                   "goalie_ball_guard")  # fmt: skip
+        for name in shaping:
             if getattr(self, name) < 0:
                 raise ValueError(f"soccer config: {name} must be >= 0, got {getattr(self, name)}")
         if not 0.0 < self.shaping_gamma <= 1.0:

@@ -16,8 +16,9 @@ Observations: 112 float32 from 14 rays, see ``envs/soccer/rays.py``.
 
 Rewards (``infos[agent]["reward_terms"]``): ``scored``, ``conceded``, ``existential``
 (ML-Agents' SoccerTwos) and the potential-based shaping terms ``ball_progress`` (the ball
-nearer the goal the team attacks) and ``ball_approach`` (a striker nearer the ball), 0
-unless their config scales are set.
+nearer the goal the team attacks), ``ball_approach`` (a striker nearer the ball) and
+``ball_guard`` (a goalie nearer the line from its goal to the ball), 0 unless their config
+scales are set.
 """
 
 from __future__ import annotations
@@ -118,7 +119,7 @@ REWARD_TERMS = {
     "existential": _term_existential,
 }
 # Potential-based shaping terms, computed per step from the state (0 unless configured).
-SHAPING_TERMS = ("ball_progress", "ball_approach")
+SHAPING_TERMS = ("ball_progress", "ball_approach", "ball_guard")
 
 
 class SoccerEnv(ParallelEnv):
@@ -375,33 +376,53 @@ class SoccerEnv(ParallelEnv):
             strikers, cfg.striker_ball_progress, cfg.goalie_ball_progress
         )
         self._approach_scale = np.where(strikers, cfg.striker_ball_approach, 0.0)
-        self._shaped = bool(self._progress_scale.any() or self._approach_scale.any())
+        self._guard_scale = np.where(strikers, 0.0, cfg.goalie_ball_guard)
+        self._guarding = bool(self._guard_scale.any())
+        self._no_guard = np.zeros(len(AGENTS))
+        self._shaped = bool(
+            self._progress_scale.any() or self._approach_scale.any() or self._guard_scale.any()
+        )
         # x of the centre of the goal each agent's team attacks: blue attacks +x.
         self._attack_x = np.array(
             [HALF_LENGTH if agent_team(a) == "blue" else -HALF_LENGTH for a in AGENTS]
         )
 
-    def _shaping_distances(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per agent: the ball's distance from the goal its team attacks, and the agent's
-        distance from the ball (metres)."""
+    def _shaping_distances(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per agent (metres): the ball's distance from the goal its team attacks, the
+        agent's distance from the ball, and the agent's distance from the segment between
+        the centre of the goal its team defends and the ball."""
         q = self.data.qpos
         bx, by = q[self._ball_qpos], q[self._ball_qpos_y]
+        px, py = q[self._qpos_x], q[self._qpos_y]
         to_goal = np.hypot(bx - self._attack_x, by)
-        to_ball = np.hypot(q[self._qpos_x] - bx, q[self._qpos_y] - by)
-        return to_goal, to_ball
+        to_ball = np.hypot(px - bx, py - by)
+        guard = self._guard_distances(px, py, bx, by) if self._guarding else self._no_guard
+        return to_goal, to_ball, guard
 
-    def _add_shaping(self, before: tuple[np.ndarray, np.ndarray], rewards: dict, infos: dict):
-        """Add F = gamma * Phi(s') - Phi(s) = scale * (d_before - gamma * d_now) for both
-        shaping terms to ``rewards`` and ``infos[agent]["reward_terms"]``."""
+    def _guard_distances(self, px, py, bx: float, by: float) -> np.ndarray:
+        """Distances of the players at (px, py) from the segment from the centre of the goal
+        each defends, (-attack_x, 0), to the ball (bx, by)."""
+        gx = -self._attack_x
+        sx, sy = bx - gx, by
+        length2 = sx * sx + sy * sy
+        t = ((px - gx) * sx + py * sy) / np.maximum(length2, 1e-12)
+        np.clip(t, 0.0, 1.0, out=t)
+        return np.hypot(px - (gx + t * sx), py - t * sy)
+
+    def _add_shaping(self, before: tuple[np.ndarray, ...], rewards: dict, infos: dict):
+        """Add F = gamma * Phi(s') - Phi(s) = scale * (d_before - gamma * d_now) for each
+        shaping term to ``rewards`` and ``infos[agent]["reward_terms"]``."""
         gamma = self.config.shaping_gamma
         now = self._shaping_distances()
         progress = self._progress_scale * (before[0] - gamma * now[0])
         approach = self._approach_scale * (before[1] - gamma * now[1])
+        guard = self._guard_scale * (before[2] - gamma * now[2])
         for i, a in enumerate(AGENTS):
             terms = infos[a]["reward_terms"]
             terms["ball_progress"] = float(progress[i])
             terms["ball_approach"] = float(approach[i])
-            rewards[a] += float(progress[i] + approach[i])
+            terms["ball_guard"] = float(guard[i])
+            rewards[a] += float(progress[i] + approach[i] + guard[i])
 
     def _build_reward_tables(self) -> None:
         """Rewards, reward terms and last-step infos for each event, computed once."""

@@ -364,7 +364,7 @@ def _schedule(
     data = {}
     for col in columns:
         first = batches[0][col]
-        data[col] = first.new_zeros((len(batches), steps, mb, *first.shape[1:]))
+        data[col] = first.new_empty((len(batches), steps, mb, *first.shape[1:]))
     for p, (batch, order) in enumerate(zip(batches, orders, strict=True)):
         per_epoch = len(order[0]) // mb
         idx = np.concatenate([perm[: per_epoch * mb] for perm in order])

@@ -105,10 +105,16 @@ class NumpyActor:
             logsm = shifted - np.log(np.exp(shifted).sum(axis=-1, keepdims=True))
             if deterministic:
                 act = logsm.argmax(axis=-1)
-            else:
-                gumbel = -np.log(-np.log(rng.random(out.shape, dtype=np.float32) + 1e-20) + 1e-20)
-                act = (logsm + gumbel).argmax(axis=-1)
-            return act.astype(np.int64), np.take_along_axis(logsm, act[:, None], axis=-1)
+            else:  # Gumbel-max: argmax(logsm - log(-log(u))), computed in place in u
+                u = rng.random(out.shape, dtype=np.float32)
+                u += 1e-20
+                np.log(u, out=u)
+                np.negative(u, out=u)
+                u += 1e-20
+                np.log(u, out=u)
+                act = np.subtract(logsm, u, out=u).argmax(axis=-1)
+            act = act.astype(np.int64, copy=False)
+            return act, logsm[np.arange(act.shape[0]), act][:, None]
         # deterministic Box actor (MADDPG): tanh squashed into the bounds, plus exploration noise
         act = self._low + (np.tanh(out) + 1.0) * 0.5 * (self._high - self._low)
         if not deterministic and self._noise > 0:

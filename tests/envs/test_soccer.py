@@ -136,6 +136,7 @@ def test_episode_truncates_at_max_steps_with_timeout_outcome():
             "existential": step,
             "ball_progress": 0.0,  # shaping is off by default
             "ball_approach": 0.0,
+            "ball_guard": 0.0,
         }
     with pytest.raises(ValueError, match="reset"):
         env.step(NOOP)
@@ -179,15 +180,24 @@ def test_reward_scales_come_from_config():
     assert infos["red_striker"]["reward_terms"]["existential"] == -0.5
 
 
+def _segment_distance(p, a, b) -> float:
+    """Distance of point p from the segment a-b (2-D), by sampling the segment finely."""
+    t = np.linspace(0.0, 1.0, 200_001)[:, None]
+    points = np.asarray(a) + t * (np.asarray(b) - np.asarray(a))
+    return float(np.min(np.hypot(*(points - np.asarray(p)).T)))
+
+
 def _ball_potentials(env):
-    """Per agent: d(ball, goal attacked) and d(agent, ball), read from the state."""
+    """Per agent: d(ball, goal attacked), d(agent, ball) and d(agent, segment from the goal
+    defended to the ball), read from the state."""
     q = env.data.qpos
     bx, by = q[env._ball_qpos], q[env._ball_qpos_y]
     out = {}
     for i, a in enumerate(AGENTS):
         gx = 16.0 if agent_team(a) == "blue" else -16.0
         px, py = q[env._qpos_x[i]], q[env._qpos_y[i]]
-        out[a] = (np.hypot(bx - gx, by), np.hypot(px - bx, py - by))
+        guard = _segment_distance((px, py), (-gx, 0.0), (bx, by))
+        out[a] = (np.hypot(bx - gx, by), np.hypot(px - bx, py - by), guard)
     return out
 
 
@@ -196,12 +206,12 @@ def test_shaping_sums_to_the_potential_difference(gamma):
     # Potential-based: the discounted sum of F = gamma Phi(s') - Phi(s) over an episode is
     # gamma^T Phi(s_T) - Phi(s_0), Phi = -scale * d; gamma = 1: scale * (d_start - d_end).
     scales = {"striker_ball_progress": 0.05, "goalie_ball_progress": 0.02,
-              "striker_ball_approach": 0.1}  # fmt: skip
+              "striker_ball_approach": 0.1, "goalie_ball_guard": 0.07}  # fmt: skip
     env = SoccerEnv(max_steps=300, shaping_gamma=gamma, **scales)
     env.reset(seed=3)
     start = _ball_potentials(env)
     rng = np.random.default_rng(0)
-    sums = dict.fromkeys(AGENTS, np.zeros(2))
+    sums = dict.fromkeys(AGENTS, np.zeros(3))
     t = 0
     while env.agents:
         actions = {a: int(rng.integers(env.action_space(a).n)) for a in AGENTS}
@@ -209,7 +219,7 @@ def test_shaping_sums_to_the_potential_difference(gamma):
         for a in AGENTS:
             terms = infos[a]["reward_terms"]
             sums[a] = sums[a] + gamma**t * np.array(
-                [terms["ball_progress"], terms["ball_approach"]]
+                [terms["ball_progress"], terms["ball_approach"], terms["ball_guard"]]
             )
             assert sum(terms.values()) == pytest.approx(rew[a], abs=1e-12)
         t += 1
@@ -219,13 +229,40 @@ def test_shaping_sums_to_the_potential_difference(gamma):
         kind = agent_kind(a)
         progress = scales[f"{kind}_ball_progress"]
         approach = scales["striker_ball_approach"] if kind == "striker" else 0.0
+        guard = scales["goalie_ball_guard"] if kind == "goalie" else 0.0
         want = (
             progress * (start[a][0] - gamma**t * end[a][0]),
             approach * (start[a][1] - gamma**t * end[a][1]),
+            guard * (start[a][2] - gamma**t * end[a][2]),
         )
-        np.testing.assert_allclose(sums[a], want, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(sums[a], want, rtol=1e-6, atol=1e-6)  # sampled segment
         moved += abs(start[a][1] - end[a][1])
+        if kind == "goalie":
+            assert sums[a][2] != 0.0  # the guard term was paid
     assert moved > 1.0  # the players did move: the sums are not trivially 0
+
+
+def test_ball_guard_pays_a_goalie_for_stepping_between_the_ball_and_its_goal():
+    env = SoccerEnv(goalie_ball_guard=1.0, shaping_gamma=1.0)
+    env.reset(seed=0)
+    # blue defends x = -16; the ball at (-6, 4): the segment runs from (-16, 0) to (-6, 4)
+    for a, (x, y) in zip(AGENTS, [(-11, -3), (-4, 8), (14, 0), (4, -8)], strict=True):
+        env.place(a, x, y)
+    env.place("ball", -6.0, 4.0)
+    before = _ball_potentials(env)["blue_goalie"][2]
+    assert env._shaping_distances()[2][0] == pytest.approx(before, abs=1e-4)
+    _, rew, _, _, infos = env.step({**NOOP, "blue_goalie": 4})  # 4: push left (+y here)
+    after = _ball_potentials(env)["blue_goalie"][2]
+    assert after < before - 0.01  # it moved towards the segment
+    gain = infos["blue_goalie"]["reward_terms"]["ball_guard"]
+    assert gain == pytest.approx(before - after, abs=1e-4)
+    assert infos["blue_striker"]["reward_terms"]["ball_guard"] == 0.0  # goalies only
+    assert infos["red_striker"]["reward_terms"]["ball_guard"] == 0.0
+    # beyond the segment's ends, the distance is to the nearer end
+    d = env._guard_distances(np.array([-20.0, 0.0, 0.0, 30.0]), np.array([3.0, 0.0, 0.0, 0.0]),
+                             0.0, 0.0)  # fmt: skip
+    # blue's segment (-16, 0)-(0, 0); red's (16, 0)-(0, 0)
+    np.testing.assert_allclose(d, [5.0, 0.0, 0.0, 14.0])
 
 
 def test_ball_progress_rewards_the_team_the_ball_moves_towards():
