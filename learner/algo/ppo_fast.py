@@ -360,7 +360,7 @@ def _schedule(
 ) -> dict[str, torch.Tensor]:
     """Each of ``columns`` as [P, steps, mb, ...]: ``[p, k]`` is policy p's k-th minibatch
     (epoch by epoch, ``range(0, n - mb + 1, mb)`` of each permutation, as ``train_batch``),
-    gathered straight into place; past a policy's last step, zeros that are never read."""
+    gathered straight into place; past a policy's last step, rows left unset (never read)."""
     data = {}
     for col in columns:
         first = batches[0][col]
