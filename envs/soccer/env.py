@@ -416,7 +416,9 @@ class SoccerEnv(ParallelEnv):
         now = self._shaping_distances()
         progress = self._progress_scale * (before[0] - gamma * now[0])
         approach = self._approach_scale * (before[1] - gamma * now[1])
-        guard = self._guard_scale * (before[2] - gamma * now[2])
+        guard = (
+            self._guard_scale * (before[2] - gamma * now[2]) if self._guarding else self._no_guard
+        )
         for i, a in enumerate(AGENTS):
             terms = infos[a]["reward_terms"]
             terms["ball_progress"] = float(progress[i])
