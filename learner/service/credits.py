@@ -9,8 +9,11 @@ more slots than fit beside the buffered steps: ``buffered + outstanding x reserv
 capacity``. When a slot's episode arrives, its
 reservation becomes its real length in the buffer; when a round is taken the buffer is
 empty and the room is granted again. A stream that leaves frees its slots. Free slots go
-to the streams with the fewest outstanding, one at a time (water-filling), so every
-stream gets its share, as Sample Factory and IMPALA-style systems bound in-flight work.
+to the streams with the fewest outstanding, one at a time (water-filling), and among
+those with as few, to the one served longest ago (round robin), so every stream gets its
+share, as Sample Factory and IMPALA-style systems bound in-flight work: with fewer free
+slots than streams, a tie broken by any fixed order would starve the streams last in it
+(a worker's new process, whose stream is the newest, played nothing for 40 s so).
 
 A grant is an episode index: the stream's worker may start its episodes numbered below
 ``until`` (``episode_index`` of ``protos/mpo.proto``, counted across reconnects and
@@ -46,6 +49,7 @@ class StreamCredit:
     waits: int = 0  # times it was left with no slot (it must wait to start an episode)
     wait_seconds: float = 0.0  # time it spent so, over all its waits
     waiting_since: float | None = None
+    served: int = 0  # the ledger's count of slots granted when this stream last got one
 
     @property
     def outstanding(self) -> int:
@@ -147,15 +151,16 @@ class CreditLedger:
         free = self.room(buffered_steps, capacity, round_steps) // reserve - self.outstanding()
         changed: dict[str, int] = {}
         if free > 0 and self.streams:
-            heap = [(s.outstanding, s.ticket, w) for w, s in self.streams.items()]
+            heap = [(s.outstanding, s.served, s.ticket, w) for w, s in self.streams.items()]
             heapq.heapify(heap)
             for _ in range(free):
-                n, ticket, worker_id = heapq.heappop(heap)
+                n, _, ticket, worker_id = heapq.heappop(heap)
                 s = self.streams[worker_id]
                 s.until = max(s.until, s.next_index) + 1
+                self.granted += 1
+                s.served = self.granted
                 changed[worker_id] = s.until
-                heapq.heappush(heap, (n + 1, ticket, worker_id))
-            self.granted += free
+                heapq.heappush(heap, (n + 1, s.served, ticket, worker_id))
         for s in self.streams.values():
             if s.outstanding == 0 and s.waiting_since is None:
                 s.waits += 1

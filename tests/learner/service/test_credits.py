@@ -135,3 +135,32 @@ def test_an_episode_refused_at_the_door_uses_up_its_slot():
     ledger.skip("a", 0)  # episode 0 was rejected: no reservation waits for it
     assert ledger.outstanding() == 0
     assert ledger.grant(1270, CAPACITY, ROUND, now=0.0) == {"a": 2}
+
+
+def test_fewer_slots_than_streams_go_round_so_no_stream_starves():
+    """Three slots a round for four streams, each episode 100 steps: every stream plays
+    its three quarters of the rounds (a tie broken by the streams' order gave the last
+    stream none), and one that joins late, as a worker's new process does, gets its share
+    from then on."""
+    ledger = CreditLedger(first_reserve=100)
+    for w in "abcd":
+        ledger.join(w, 0)
+    played = dict.fromkeys("abcde", 0)
+
+    def rounds(n: int, now: float) -> None:
+        for r in range(n):
+            ledger.grant(0, 300, 200, now=now + r)  # an empty buffer: 300 steps, 3 slots
+            for w, s in ledger.streams.items():
+                while s.outstanding:
+                    assert ledger.arrive(w, s.next_index, 100)
+                    played[w] += 1
+            # the round of 300 steps is taken: the buffer is empty again
+
+    rounds(400, now=0.0)
+    assert sum(played.values()) == 1200
+    assert all(played[w] == 300 for w in "abcd"), played
+    ledger.join("e", 0)
+    before = dict(played)
+    rounds(500, now=1000.0)
+    gained = {w: played[w] - before[w] for w in "abcde"}
+    assert all(gained[w] == 300 for w in "abcde"), gained
