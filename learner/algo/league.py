@@ -143,8 +143,8 @@ class League:
     def snapshot(self, version: int, weights: Mapping[str, Any]) -> list[str]:
         """Freeze every policy's ``weights`` (stored as given: pass copies) when
         ``should_snapshot(version)``; the new snapshot ids, or ``[]``. A snapshot starts at
-        its policy's latest rating; the oldest beyond ``pool_size`` are dropped with their
-        ratings and win records."""
+        its policy's latest rating; the oldest beyond ``pool_size`` (but the ``keep_best``
+        highest-rated) are dropped with their ratings and win records."""
         if not self.should_snapshot(version):
             return []
         missing = [pid for pid in self._pids if pid not in weights]
@@ -167,17 +167,33 @@ class League:
         return new_ids
 
     def _evict(self) -> None:
-        """Drop the oldest snapshots beyond ``pool_size`` (ML-Agents' window)."""
+        """Drop each side's oldest snapshots beyond ``pool_size`` (ML-Agents' window), but
+        never its ``keep_best`` highest-rated ones (a version's rating: the mean of its
+        players' Elo; ties kept for the newer). A side's policies keep the same versions."""
         for side_index, side in enumerate(self._sides):
-            for pid in side:
-                pool = self._pools[pid]
-                while len(pool) > self.cfg.pool_size:
-                    oldest = next(iter(pool))
-                    del pool[oldest]
-                    del self._ratings[snapshot_id(pid, oldest)]
-                    stale = [k for k in self._record if k[1:] == (side_index, oldest)]
-                    for key in stale:
-                        del self._record[key]
+            versions = self._versions(side_index)
+            excess = len(versions) - self.cfg.pool_size
+            if excess <= 0:
+                continue
+            kept = set(self._best_versions(side, versions))
+            for version in [v for v in versions if v not in kept][:excess]:
+                for pid in side:
+                    del self._pools[pid][version]
+                    del self._ratings[snapshot_id(pid, version)]
+                stale = [k for k in self._record if k[1:] == (side_index, version)]
+                for key in stale:
+                    del self._record[key]
+
+    def _best_versions(self, side: tuple[str, ...], versions: list[int]) -> list[int]:
+        """The ``keep_best`` of ``versions`` whose players' mean Elo is highest."""
+        if self.cfg.keep_best <= 0:
+            return []
+
+        def rating(version: int) -> float:
+            return math.fsum(self._ratings[snapshot_id(p, version)] for p in side) / len(side)
+
+        ranked = sorted(versions, key=lambda v: (rating(v), v), reverse=True)
+        return ranked[: self.cfg.keep_best]
 
     def _versions(self, side_index: int) -> list[int]:
         """A side's snapshot versions, oldest first (every policy of the league is
@@ -441,7 +457,7 @@ class League:
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore ``state_dict()``; the league keeps its own config, and a pool larger
-        than ``pool_size`` is trimmed, oldest first.
+        than ``pool_size`` is trimmed as ``snapshot`` trims it.
 
         Raises:
             ValueError: another format, or other sides than this league's.

@@ -196,6 +196,10 @@ class LeagueConfig:
     start_env_steps: int = 5_000_000
     snapshot_every: int = 10  # updates between snapshots (ML-Agents' save_steps)
     pool_size: int = 10  # snapshots kept per policy, oldest dropped first (ML-Agents' window)
+    # of the pool_size, this many of a side's snapshots with the highest league Elo are kept
+    # however old (AlphaStar keeps its past players); the oldest of the others are dropped
+    # first. 0: the window of the newest alone
+    keep_best: int = 0
     # fraction of episodes of the newest policies against each other, every side learning
     # (ML-Agents' play_against_latest_model_ratio); the others: one side learns
     latest_ratio: float = 0.5
@@ -211,6 +215,12 @@ class LeagueConfig:
         for name in ("snapshot_every", "pool_size"):
             _positive(f"league.{name}", getattr(self, name))
         _non_negative("league.start_env_steps", self.start_env_steps)
+        _non_negative("league.keep_best", self.keep_best)
+        if self.keep_best >= self.pool_size:
+            raise ConfigError(
+                f"league.keep_best: must be < pool_size ({self.pool_size}), so that the pool "
+                f"keeps a newest snapshot; got {self.keep_best!r}"
+            )
         _in_unit("league.latest_ratio", self.latest_ratio)
         _in_unit("league.scripted_ratio", self.scripted_ratio)
         if self.latest_ratio + self.scripted_ratio > 1.0 + 1e-12:

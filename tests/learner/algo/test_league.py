@@ -227,6 +227,57 @@ def test_evicting_a_snapshot_drops_its_win_record() -> None:
     assert "league/attacker/games_vs_pool" not in tiny.stats()
 
 
+def test_keep_best_keeps_the_highest_rated_versions_past_the_window() -> None:
+    """pool_size 4, keep_best 2: v2 and v3 of the defender's side rated up (v3 highest),
+    v5..v12 taken after; the pool keeps v3 and v2 however old, and the 2 newest."""
+    cfg = LeagueConfig(snapshot_every=1, pool_size=4, keep_best=2, latest_ratio=0.0)
+    league = filled_league(USV, cfg, versions=4)
+    for version, wins in ((2, 3), (3, 6)):  # the defender snapshot beats the attacker
+        a = Assignment(
+            seats={"attacker": "attacker@latest", "defender": f"defender@v{version}"},
+            learning=frozenset({"attacker"}),
+        )
+        for _ in range(wins):
+            league.record(a, {"attacker": 0.0, "defender": 1.0})
+    rated = league.ratings()
+    assert rated["defender@v3"] > rated["defender@v2"] > 1200.0 == rated["defender@v4"]
+    for v in range(5, 13):
+        league.snapshot(v, weights_for(USV, v))
+    assert league.pool()["defender"] == ["defender@v2", "defender@v3", "defender@v11",
+                                         "defender@v12"]  # fmt: skip
+    # the attacker's side: its latest lost 9 games, so every later snapshot starts lower
+    # than v1..v4 (1200): those four are its best, and v1 (older of the tied) goes first
+    assert rated["attacker@latest"] < 1200.0
+    assert league.pool()["attacker"] == ["attacker@v3", "attacker@v4", "attacker@v11",
+                                         "attacker@v12"]  # fmt: skip
+    # the PFSP record of the kept versions stays (the attacker lost 6 of 6 to v3)
+    assert league.stats()["league/attacker/games_vs_pool"] == 9.0
+    # a restored league trims as snapshot() does
+    again = League(USV, LeagueConfig(snapshot_every=1, pool_size=3, keep_best=1), seed=0)
+    again.load_state_dict(league.state_dict())
+    assert again.pool()["defender"] == ["defender@v3", "defender@v11", "defender@v12"]
+
+
+def test_keep_best_keeps_a_soccer_sides_players_together() -> None:
+    """A side's goalie and striker keep the same versions: the side's mean Elo ranks them."""
+    cfg = LeagueConfig(snapshot_every=1, pool_size=2, keep_best=1, latest_ratio=0.0)
+    league = filled_league(SOCCER, cfg, versions=2)
+    a = Assignment(
+        seats={"blue-goalie": "blue-goalie@latest", "blue-striker": "blue-striker@latest",
+               "red-goalie": "red-goalie@v1", "red-striker": "red-striker@v1"},
+        learning=frozenset({"blue-goalie", "blue-striker"}),
+    )  # fmt: skip
+    league.record(a, {"blue-goalie": 0.0, "blue-striker": 0.0, "red-goalie": 1.0,
+                      "red-striker": 1.0})  # fmt: skip
+    league.snapshot(3, weights_for(SOCCER, 3))
+    pool = league.pool()
+    assert pool["red-goalie"] == ["red-goalie@v1", "red-goalie@v3"]
+    assert pool["red-striker"] == ["red-striker@v1", "red-striker@v3"]
+    # blue's v1 and v2 tie at 1200 (v3 starts at its latest's lower rating): v2, the newer
+    assert pool["blue-goalie"] == ["blue-goalie@v2", "blue-goalie@v3"]
+    assert pool["blue-striker"] == ["blue-striker@v2", "blue-striker@v3"]
+
+
 # ------------------------------------------------------------------------------------ Elo
 
 
@@ -360,6 +411,8 @@ def test_state_dict_round_trip_resumes_the_same_run() -> None:
         ("snapshot_every", 2.5),
         ("pool_size", -1),
         ("pool_size", True),
+        ("keep_best", -1),
+        ("keep_best", 10),
         ("latest_ratio", 1.5),
         ("latest_ratio", float("nan")),
         ("scripted_ratio", -0.1),
