@@ -11,9 +11,9 @@ reservation becomes its real length in the buffer; when a round is taken the buf
 empty and the room is granted again. A stream that leaves frees its slots. Free slots go
 to the streams with the fewest outstanding, one at a time (water-filling), and among
 those with as few, to the one served longest ago (round robin), so every stream gets its
-share, as Sample Factory and IMPALA-style systems bound in-flight work: with fewer free
-slots than streams, a tie broken by any fixed order would starve the streams last in it
-(a worker's new process, whose stream is the newest, played nothing for 40 s so).
+share, as Sample Factory and IMPALA-style systems bound in-flight work. (With fewer free
+slots than streams, a tie broken by a fixed order starves the streams last in it: a
+worker's new process, whose stream is the newest, would wait for credit until the end.)
 
 A grant is an episode index: the stream's worker may start its episodes numbered below
 ``until`` (``episode_index`` of ``protos/mpo.proto``, counted across reconnects and
