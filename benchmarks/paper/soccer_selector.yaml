@@ -1,9 +1,10 @@
 # Soccer from random weights, soccer's tuned settings (learner/contract/tuned.py: the shaping,
-# SoccerTwos' update, the league from the first step): does the effective-trajectory selector
-# pay where it has donors? With one network per kind (the tuned `policy_mapping: kind`) the
-# donors are the league's snapshots; with a network per team and kind (`team_kind`) the
-# other team's striker and goalie play at the same time (Sec. 4.3's "other policies at time
-# t"). Each against the same without the selector, and PPO with a local critic. The default
+# SoccerTwos' update): does the effective-trajectory selector pay where it has donors? With
+# one network per kind (the tuned `policy_mapping: kind`) both teams play the same policies,
+# so the league seats no snapshot and the selector has no donor: `mpo` and `no-selector`
+# train alike, and their difference is the seeds' noise. With a network per team and kind
+# (`team_kind`, the league from the first step) the other team's striker and goalie play at
+# the same time (Sec. 4.3's "other policies at time t"), and the league's snapshots too. Each against the same without the selector, and PPO with a local critic. The default
 # distributed `mpo train --env soccer`, 1.5M env steps (where the pilots' strikers reached
 # 7.5-12.5 % against the scripted goalie), then 1000 episodes per side against the scripted
 # players.

@@ -210,6 +210,21 @@ def select(
     return chosen, counts
 
 
+def can_borrow(kinds: dict[str, str], snapshots: bool, cfg: SelectorConfig) -> bool:
+    """Whether any policy of ``kinds`` (policy id -> kind) ever has a donor: another
+    policy of its kind, or, where ``snapshots`` (the run's league seats frozen
+    snapshots) and ``cfg.donors`` takes them, a snapshot of its own kind. Without one
+    the selector borrows nothing and each policy trains on its own trajectories alone."""
+    if not cfg.enabled:
+        return False
+    per_kind: dict[str, int] = {}
+    for kind in kinds.values():
+        per_kind[kind] = per_kind.get(kind, 0) + 1
+    if any(n > 1 for n in per_kind.values()):
+        return True
+    return snapshots and cfg.donors != "concurrent"
+
+
 def snapshot_donors(episodes: list[Episode], kinds: dict[str, str]) -> dict[str, str]:
     """The league snapshots that played in the round (``"<pid>@v<n>"`` of a policy in
     ``kinds``), each with its policy's kind: ``select``'s donors."""

@@ -37,6 +37,9 @@ TUNED_ON_POLICY: dict[str, dict[str, Any]] = {
     # of nine from-scratch runs; with it and shaping_gamma 0.99 the strikers' returns were
     # the (1 - gamma) * distance term. The warm start of the one-hour run of 2026-12-18
     # (imitation.episodes: 100, league.scripted_ratio: 0.3) stays an option.
+    # league.start_env_steps acts only with a network per team (policy_mapping: team_kind):
+    # with one per kind both teams play the same policies, the league seats no snapshot and
+    # the selector has no donor (mpo train says so when it starts).
     "soccer": {
         "policy_mapping": "kind",
         "ppo": {"epochs": 3, "minibatch_size": 2048},

@@ -46,6 +46,27 @@ def scene_sides(env, mapping: PolicyMapping, scene_id: int) -> list[list[str]] |
     return sides
 
 
+def league_never_seats(cfg: TrainConfig, mapping: PolicyMapping) -> str | None:
+    """Why the league, on in ``cfg``, would never seat a snapshot or a scripted player
+    apart from the newest policies (``scene_sides`` finds no two sides to set apart), or
+    None: it does, or it is off in the config (or maddpg's)."""
+    if not _league_on(cfg):
+        return None
+    env = envs.make(cfg.env, **cfg.env_config)
+    try:
+        if all(scene_sides(env, mapping, m) is not None for m in range(mapping.population)):
+            return None
+        teams = {agent_team(env, a) or a for a in env.possible_agents}
+    finally:
+        env.close()
+    if len(teams) < 2:
+        return f"env {cfg.env!r} has a single side"
+    return (
+        f"the sides play the same policies (policy_mapping: {mapping.mode}), so none can "
+        "be frozen apart (policy_mapping: team_kind gives each team its own)"
+    )
+
+
 class LeaguePlay:
     """The leagues of a run, and what the drivers ask of them per episode and update."""
 

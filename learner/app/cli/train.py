@@ -195,11 +195,51 @@ def check_device(device: str, serial: bool) -> None:
             raise ConfigError(f"--device: {device} asked for, but torch sees no CUDA device")
 
 
+def what_stays_off(cfg: TrainConfig) -> list[str]:
+    """Lines for the parts of MPO that ``cfg`` turns on but that would never act in its
+    run: a league with no two sides to set apart, a selector with no donor."""
+    from learner.algo.selector import can_borrow
+    from learner.contract.problem import build_problem
+    from learner.service.league_play import league_never_seats
+
+    if cfg.algo == "maddpg":
+        return []
+    problem = build_problem(cfg)
+    notes = []
+    never = league_never_seats(cfg, problem.mapping)
+    if never:
+        notes.append(
+            f"league: never seats a snapshot: {never}; every episode is the newest "
+            "policies against each other"
+        )
+    elif cfg.league.enabled and cfg.league.start_env_steps > 0:
+        notes.append(
+            f"league: from {cfg.league.start_env_steps:,} env steps trained "
+            "(league.start_env_steps); before, the newest policies play each other"
+        )
+    kinds = {pid: spec.kind for pid, spec in problem.specs.items()}
+    snapshots = cfg.league.enabled and never is None
+    if cfg.algo == "mpo" and cfg.selector.enabled:
+        if not can_borrow(kinds, snapshots, cfg.selector):
+            notes.append(
+                "selector: no donor (one policy per kind and no league snapshot to borrow "
+                "from): each policy trains on its own trajectories alone"
+            )
+        elif not can_borrow(kinds, False, cfg.selector):
+            notes.append(
+                "selector: its donors are the league's snapshots alone (one policy per "
+                "kind): it borrows nothing before the league's first snapshot"
+            )
+    return notes
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     check_device(args.device, args.serial)
     cfg = load_config(args)
     if args.tuned_applied:
         print(f"{cfg.env}: tuned settings (--no-tuned: none): {_flat(args.tuned_applied)}")
+    for note in what_stays_off(cfg):
+        print(note)
     out = args.resume or args.out or default_out(cfg)
     if args.resume is None and (out / "checkpoints" / "latest.pt").exists():
         raise ConfigError(f"--out: {out} already holds a run; use --resume {out} or another --out")

@@ -13,6 +13,7 @@ import pytest
 
 from learner.algo.selector import (
     aux_threshold,
+    can_borrow,
     label_round,
     own_effective_weights,
     select,
@@ -193,6 +194,18 @@ def test_concurrent_donors_leave_the_league_snapshots_out():
     assert counts["blue_striker"].borrowed_trajs == 0
     _, counts = select(_aged_round(), alone, SelectorConfig(), {"red_striker@v1": "striker"}, 6)
     assert counts["blue_striker"].borrowed_trajs == 1
+
+
+def test_can_borrow_needs_a_second_policy_of_a_kind_or_the_leagues_snapshots():
+    one_each = {"attacker": "attacker", "defender": "defender"}
+    assert not can_borrow(one_each, False, SelectorConfig())
+    assert can_borrow(one_each, True, SelectorConfig())
+    assert not can_borrow(one_each, True, SelectorConfig(donors="concurrent"))
+    assert can_borrow(KINDS, False, SelectorConfig(donors="concurrent"))  # two strikers
+    assert not can_borrow(KINDS, True, SelectorConfig(enabled=False))
+    # as select() has it: one policy per kind and no snapshot, nothing is borrowed
+    _, counts = select(_aged_round(), {"blue_striker": "striker"}, SelectorConfig(), {}, 6)
+    assert counts["blue_striker"].borrowed_trajs == 0
 
 
 def test_own_weight_weighs_own_effective_steps_up_and_keeps_the_mean():

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from learner.app.cli.main import main
+from learner.contract.config import TrainConfig
 
 
 @pytest.mark.parametrize(
@@ -177,3 +178,21 @@ def test_status_json_gives_64_bit_integers_as_numbers():
     assert data["workers"][0] == {"worker_id": "scene-0", "episodes": 11}
     assert data["placement"]["learner"] == {"pid": 1234, "node_id": "1234"}
     assert data["rejected_by_reason"] == {"bad_shape": 5} and data["run_dir"] == "runs/7"
+
+
+def test_train_says_which_parts_of_mpo_would_never_act():
+    from learner.app.cli.train import what_stays_off
+    from learner.contract.tuned import with_tuned
+
+    def notes(**data):
+        return what_stays_off(TrainConfig.from_dict(with_tuned(data)[0]))
+
+    shared = notes(env="soccer")  # soccer's tuned settings: one network per kind
+    assert [n.split(":")[0] for n in shared] == ["league", "selector"]
+    assert "policy_mapping: kind" in shared[0] and "no donor" in shared[1]
+    assert notes(env="soccer", policy_mapping="team_kind") == []
+    usv = notes(env="usv")  # the league waits, and its snapshots are the only donors
+    assert "5,000,000 env steps" in usv[0] and "snapshots alone" in usv[1]
+    assert notes(env="usv", league={"start_env_steps": 0})[0].startswith("selector:")
+    assert notes(env="usv", algo="ippo") == [notes(env="usv")[0]]
+    assert notes(env="usv", algo="maddpg") == []

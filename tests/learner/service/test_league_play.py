@@ -11,7 +11,7 @@ from learner.app.serial import SerialTrainer
 from learner.contract.config import TrainConfig
 from learner.contract.mapping import PolicyMapping
 from learner.contract.problem import build_problem
-from learner.service.league_play import make_league, scene_sides
+from learner.service.league_play import league_never_seats, make_league, scene_sides
 
 
 def _cfg(**over):
@@ -60,6 +60,20 @@ def test_sides_come_from_teams_or_agents_and_a_shared_policy_turns_the_league_of
     cfg = TrainConfig.from_dict({"env": "tests.support.toy_env:WalkEnv"})
     assert make_league(cfg, build_problem(cfg).mapping) is None
     assert make_league(_cfg(algo="maddpg"), build_problem(_cfg()).mapping) is None
+
+
+def test_the_run_says_when_its_league_would_never_seat_anyone_apart():
+    shared = _cfg(env="soccer", policy_mapping="kind")
+    why = league_never_seats(shared, build_problem(shared).mapping)
+    assert why is not None and "policy_mapping: kind" in why and "team_kind" in why
+    assert make_league(shared, build_problem(shared).mapping) is None  # as it says
+    per_team = _cfg(env="soccer", policy_mapping="team_kind")
+    assert league_never_seats(per_team, build_problem(per_team).mapping) is None
+    assert make_league(per_team, build_problem(per_team).mapping) is not None
+    usv = _cfg()
+    assert league_never_seats(usv, build_problem(usv).mapping) is None
+    off = _cfg(env="soccer", policy_mapping="kind", league={"enabled": False})
+    assert league_never_seats(off, build_problem(off).mapping) is None  # off: nothing to say
 
 
 def test_one_side_learns_against_a_snapshot_and_borrows_from_snapshots(tmp_path):
