@@ -217,10 +217,7 @@ def can_borrow(kinds: dict[str, str], snapshots: bool, cfg: SelectorConfig) -> b
     the selector borrows nothing and each policy trains on its own trajectories alone."""
     if not cfg.enabled:
         return False
-    per_kind: dict[str, int] = {}
-    for kind in kinds.values():
-        per_kind[kind] = per_kind.get(kind, 0) + 1
-    if any(n > 1 for n in per_kind.values()):
+    if len(set(kinds.values())) < len(kinds):  # two policies share a kind
         return True
     return snapshots and cfg.donors != "concurrent"
 
